@@ -1,0 +1,63 @@
+"""Formation references: the restricted-space flag (eqs. 4–5) and offset smoothing (eqs. 6–7).
+
+Contract: pure functions on batched arrays (leading axis ``B``); SI units; no state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["restricted_space", "smooth_offsets", "target_offsets"]
+
+Array = NDArray[np.float64]
+
+
+def restricted_space(
+    leader_pos: Array,
+    centers: Array,
+    radii: Array,
+    d_f: Array,
+    d_r: Array,
+    d_u: Array,
+    det_range: Array,
+    det_lateral: Array,
+) -> NDArray[np.bool_]:
+    """The restricted-space flag ``χ(k) = b_L ∧ b_R`` (eqs. 4–5).
+
+    An obstacle is *valid* when ``0 < s_j ≤ R_det``, ``|q_j| − ρ_j ≤ W_det`` and
+    ``|h_j| < ρ_j``, with ``(s_j, q_j, h_j)`` its centre relative to the leader in the
+    leader frame. ``b_L`` (``b_R``) is true when a valid obstacle has ``q_j > 0`` (``< 0``).
+
+    Shapes: ``leader_pos`` ``(B, 3)`` m; ``centers`` ``(B, M, 3)`` m; ``radii`` ``(B, M)`` m
+    (padding slots carry radius 0 and are never valid); ``d_f, d_r, d_u`` ``(B, 3)``;
+    ``det_range, det_lateral`` ``(B,)`` m. Returns ``(B,)`` bool.
+    """
+    r = centers - leader_pos[:, None, :]
+    s = np.einsum("bmi,bi->bm", r, d_f)
+    q = np.einsum("bmi,bi->bm", r, d_r)
+    h = np.einsum("bmi,bi->bm", r, d_u)
+    valid = (
+        (s > 0.0)
+        & (s <= det_range[:, None])
+        & (np.abs(q) - radii <= det_lateral[:, None])
+        & (np.abs(h) < radii)
+    )
+    left = np.any(valid & (q > 0.0), axis=1)
+    right = np.any(valid & (q < 0.0), axis=1)
+    return np.asarray(left & right)
+
+
+def target_offsets(flag: NDArray[np.bool_], v_shape: Array, single_file: Array) -> Array:
+    """``O_tar = O_L if χ else O_V`` (eq. 6). Offsets ``(B, N, 3)`` m; ``flag`` ``(B,)``."""
+    return np.where(flag[:, None, None], single_file, v_shape)
+
+
+def smooth_offsets(previous: Array, target: Array, smoothing: Array) -> Array:
+    """``O(k) = (1 − λ_f) O(k−1) + λ_f O_tar`` (eq. 7).
+
+    ``previous, target``: m, shape ``(B, N, 3)``; ``smoothing`` (λ_f): shape ``(B,)``.
+    Returns m, shape ``(B, N, 3)``.
+    """
+    lam = smoothing[:, None, None]
+    return (1.0 - lam) * previous + lam * target

@@ -1,0 +1,123 @@
+"""Scenarios turned into the batched arrays the kernels read.
+
+Contract: :class:`BatchParams` holds every number of the model for ``B`` scenarios that share
+``N`` (UAV count) and ``K`` (last sample index); obstacle lists of different lengths are padded
+to ``M`` with radius-0 slots that the mask switches off. Nothing here computes physics.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavform.geometry import leader_frame
+from uavform.scenario import Scenario
+
+__all__ = ["BatchParams"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class BatchParams:
+    """Per-scenario model constants, each with the batch axis ``B`` first.
+
+    Vectors: ``start``, ``d_f``, ``d_r``, ``d_u`` ``(B, 3)``; offsets ``v_shape``,
+    ``single_file`` ``(B, N, 3)`` m in the leader frame; obstacles ``centers`` ``(B, M, 3)`` m,
+    ``radii`` ``(B, M)`` m and ``mask`` ``(B, M)``; every scalar gain or distance ``(B,)``.
+    """
+
+    dt: Array
+    steps: int
+    start: Array
+    d_f: Array
+    d_r: Array
+    d_u: Array
+    v_ref: Array
+    lambda_s: Array
+    e_th: Array
+    e_scale: Array
+    v_shape: Array
+    single_file: Array
+    smoothing: Array
+    det_range: Array
+    det_lateral: Array
+    kp: Array
+    kv: Array
+    k_obs: Array
+    d_obs: Array
+    d_min: Array
+    k_col: Array
+    d_col: Array
+    v_min: Array
+    v_max: Array
+    centers: Array
+    radii: Array
+    mask: NDArray[np.bool_]
+
+    @property
+    def batch(self) -> int:
+        """``B``, the number of scenarios."""
+        return int(self.dt.shape[0])
+
+    @property
+    def count(self) -> int:
+        """``N``, the number of follower UAVs."""
+        return int(self.v_shape.shape[1])
+
+    @classmethod
+    def from_scenarios(cls, scenarios: Sequence[Scenario]) -> BatchParams:
+        """Stack ``scenarios`` (same ``formation.count`` and step count ``K``) into arrays."""
+        if not scenarios:
+            raise ValueError("`scenarios` must not be empty")
+        counts = {s.formation.count for s in scenarios}
+        steps = {s.steps for s in scenarios}
+        if len(counts) != 1 or len(steps) != 1:
+            raise ValueError("scenarios of one batch must share formation.count and step count")
+
+        def col(get: object) -> Array:
+            return np.array([get(s) for s in scenarios], dtype=np.float64)  # type: ignore[operator]
+
+        heading = col(lambda s: s.leader.heading)
+        d_f, d_r, d_u = leader_frame(heading)
+        m = max((len(s.obstacles) for s in scenarios), default=0)
+        centers = np.zeros((len(scenarios), m, 3))
+        radii = np.zeros((len(scenarios), m))
+        mask = np.zeros((len(scenarios), m), dtype=bool)
+        for b, s in enumerate(scenarios):
+            for j, ob in enumerate(s.obstacles):
+                centers[b, j] = ob.center
+                radii[b, j] = ob.radius
+                mask[b, j] = True
+        return cls(
+            dt=col(lambda s: s.simulation.dt),
+            steps=steps.pop(),
+            start=col(lambda s: s.leader.start),
+            d_f=d_f,
+            d_r=d_r,
+            d_u=d_u,
+            v_ref=col(lambda s: s.leader.speed_ref),
+            lambda_s=col(lambda s: s.leader.lambda_s),
+            e_th=col(lambda s: s.leader.error_threshold),
+            e_scale=col(lambda s: s.leader.error_scale),
+            v_shape=col(lambda s: s.formation.v_shape),
+            single_file=col(lambda s: s.formation.single_file),
+            smoothing=col(lambda s: s.formation.smoothing),
+            det_range=col(lambda s: s.detection.range),
+            det_lateral=col(lambda s: s.detection.lateral),
+            kp=col(lambda s: s.control.kp),
+            kv=col(lambda s: s.control.kv),
+            k_obs=col(lambda s: s.control.k_obs),
+            d_obs=col(lambda s: s.control.d_obs),
+            d_min=col(lambda s: s.control.d_min),
+            k_col=col(lambda s: s.control.k_col),
+            d_col=col(lambda s: s.control.d_col),
+            v_min=col(lambda s: s.control.speed_min),
+            v_max=col(lambda s: s.control.speed_max),
+            centers=centers,
+            radii=radii,
+            mask=mask,
+        )

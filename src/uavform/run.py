@@ -1,0 +1,177 @@
+"""The :class:`Run` result: recorded arrays of one scenario, with save and load.
+
+Contract: arrays put time first and the UAV axis next, ``(K+1, N, 3)``; SI units. ``save``
+writes a complete run folder (SPEC §3) atomically; :func:`load_run` reads back exactly what
+was recorded (float64 through Parquet is lossless).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from numpy.typing import NDArray
+
+from uavform.scenario import Scenario, ScenarioError, load_scenario
+
+__all__ = ["TRAJECTORY_COLUMNS", "Run", "RunFolderError", "load_run"]
+
+Array = NDArray[np.float64]
+
+#: The columns of ``trajectory.parquet``, in order (SPEC §3).
+TRAJECTORY_COLUMNS: tuple[str, ...] = (
+    "step", "t", "uav",
+    "x", "y", "z",
+    "vx", "vy", "vz",
+    "ux", "uy", "uz",
+    "ox", "oy", "oz",
+    "lx", "ly", "lz",
+    "lvx", "lvy", "lvz",
+    "mode", "e_c",
+)  # fmt: skip
+
+
+class RunFolderError(ValueError):
+    """A folder that is not a readable uavform run, or may not be written to."""
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """One simulated scenario, every sample recorded.
+
+    Attributes (``K+1`` samples, ``N`` UAVs, SI units):
+        scenario: the resolved :class:`~uavform.scenario.Scenario`.
+        t: sample times ``t_k = k Δt``, s, ``(K+1,)``.
+        position, velocity: ``p_i(k)`` m and ``v_i(k)`` m/s, ``(K+1, N, 3)``.
+        command: ``u_i(k)``, m/s², ``(K+1, N, 3)``.
+        offset: active offset ``o_i(k)`` in the world frame, m, ``(K+1, N, 3)``.
+        leader_position, leader_velocity: ``p_l(k)`` m, ``v_l(k)`` m/s, ``(K+1, 3)``.
+        mode: ``χ(k)``, True = single file, ``(K+1,)``.
+        centre_error: ``e_c(k)``, m, ``(K+1,)``.
+    """
+
+    scenario: Scenario
+    t: Array
+    position: Array
+    velocity: Array
+    command: Array
+    offset: Array
+    leader_position: Array
+    leader_velocity: Array
+    mode: NDArray[np.bool_]
+    centre_error: Array
+
+    @property
+    def count(self) -> int:
+        """``N``, the number of follower UAVs."""
+        return int(self.position.shape[1])
+
+    @property
+    def desired_position(self) -> Array:
+        """``p_i^d(k) = p_l(k) + o_i(k)``, m, ``(K+1, N, 3)``."""
+        return self.leader_position[:, None, :] + self.offset
+
+    def metrics(self) -> dict[str, Any]:
+        """The measures of SPEC §3 (and more), as JSON-ready values; see :mod:`uavform.metrics`."""
+        from uavform.metrics import compute_metrics
+
+        return compute_metrics(self)
+
+    def save(self, folder: str | Path, *, figures: bool = True) -> Path:
+        """Write the complete run folder (SPEC §3) atomically; returns its path.
+
+        An existing uavform run at ``folder`` is replaced; any other existing non-empty folder
+        raises :class:`RunFolderError` and is left untouched.
+        """
+        from uavform.folder import write_run_folder
+
+        return write_run_folder(self, Path(folder), figures=figures)
+
+    def to_table(self) -> pa.Table:
+        """The trajectory as a long table, one row per sample and UAV (SPEC §3 columns)."""
+        n_t, n = self.position.shape[:2]
+
+        def rep(a: NDArray[Any]) -> NDArray[Any]:  # per-sample value → one per row
+            return np.repeat(a, n, axis=0)
+
+        cols: dict[str, Any] = {
+            "step": rep(np.arange(n_t, dtype=np.int64)),
+            "t": rep(self.t),
+            "uav": np.tile(np.arange(n, dtype=np.int64), n_t),
+        }
+        for names, arr in (
+            ("x y z", self.position),
+            ("vx vy vz", self.velocity),
+            ("ux uy uz", self.command),
+            ("ox oy oz", self.offset),
+        ):
+            flat = arr.reshape(-1, 3)
+            for i, name in enumerate(names.split()):
+                cols[name] = flat[:, i]
+        for names, arr in (
+            ("lx ly lz", self.leader_position),
+            ("lvx lvy lvz", self.leader_velocity),
+        ):
+            for i, name in enumerate(names.split()):
+                cols[name] = rep(arr[:, i])
+        cols["mode"] = rep(self.mode.astype(np.int8))
+        cols["e_c"] = rep(self.centre_error)
+        return pa.table({name: cols[name] for name in TRAJECTORY_COLUMNS})
+
+    @classmethod
+    def from_table(cls, table: pa.Table, scenario: Scenario) -> Run:
+        """Inverse of :meth:`to_table`. Raises :class:`RunFolderError` on a malformed table."""
+        missing = [c for c in TRAJECTORY_COLUMNS if c not in table.column_names]
+        if missing:
+            raise RunFolderError(f"trajectory.parquet lacks columns {missing}")
+        n = scenario.formation.count
+        rows = table.num_rows
+        if rows % n:
+            raise RunFolderError(f"trajectory.parquet has {rows} rows, not a multiple of N={n}")
+        n_t = rows // n
+        col = {c: table.column(c).to_numpy() for c in TRAJECTORY_COLUMNS}
+
+        def vec(names: str) -> Array:
+            return np.stack([col[c] for c in names.split()], axis=-1).reshape(n_t, n, 3)
+
+        def lead(names: str) -> Array:
+            return np.stack([col[c][::n] for c in names.split()], axis=-1)
+
+        return cls(
+            scenario=scenario,
+            t=np.ascontiguousarray(col["t"][::n], dtype=np.float64),
+            position=vec("x y z"),
+            velocity=vec("vx vy vz"),
+            command=vec("ux uy uz"),
+            offset=vec("ox oy oz"),
+            leader_position=lead("lx ly lz"),
+            leader_velocity=lead("lvx lvy lvz"),
+            mode=col["mode"][::n].astype(bool),
+            centre_error=np.ascontiguousarray(col["e_c"][::n], dtype=np.float64),
+        )
+
+
+def load_run(folder: str | Path) -> Run:
+    """Read a run folder written by :meth:`Run.save`: the exact recorded arrays and scenario.
+
+    Raises :class:`RunFolderError` when ``folder`` is not a readable uavform run.
+    """
+    folder = Path(folder)
+    scen, traj = folder / "scenario.toml", folder / "trajectory.parquet"
+    if not (scen.is_file() and traj.is_file()):
+        raise RunFolderError(
+            f"{folder}: not a uavform run (needs scenario.toml and trajectory.parquet)"
+        )
+    try:
+        scenario = load_scenario(scen)
+    except ScenarioError as exc:
+        raise RunFolderError(str(exc)) from None
+    try:
+        table = pq.read_table(traj)
+    except (OSError, pa.ArrowException) as exc:
+        raise RunFolderError(f"{traj}: cannot read: {exc}") from None
+    return Run.from_table(table, scenario)
