@@ -4,6 +4,7 @@ Contract: pure functions on batched arrays — positions ``(B, N, 3)`` in, accel
 ``(B, N, 3)`` (m/s²) out; gains and distances per batch member, shape ``(B,)``; no state.
 Degenerate directions follow SPEC §1: a UAV at an obstacle centre is pushed along ``d_r``;
 two coincident UAVs ``i < m`` are pushed along ``+d_r`` and ``−d_r`` with ``d_im = d_min``.
+A repulsion magnitude is capped at :data:`MAX_REPULSION` so that it stays finite.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "MAX_REPULSION",
     "collision_term",
     "obstacle_clearance",
     "obstacle_potential",
@@ -20,6 +22,18 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+
+#: Ceiling on a repulsion magnitude, m/s². Far above anything a flyable scenario reaches (the
+#: paper peaks near 10³), it only stops ``1/d³`` overflowing to ``inf`` (then ``NaN`` in the
+#: speed clip) when two UAVs are a hair apart or ``d_min`` is absurdly small.
+MAX_REPULSION = 1e100
+
+
+def _repulsion(gain: Array, d: Array, reach: Array) -> Array:
+    """``gain (1/d − 1/reach) / d²``, capped at :data:`MAX_REPULSION`; ``d > 0``."""
+    with np.errstate(over="ignore"):
+        mag = gain * (1.0 / d - 1.0 / reach) / d**2
+    return np.minimum(mag, MAX_REPULSION)
 
 
 def tracking_term(
@@ -67,7 +81,7 @@ def obstacle_term(
     """
     d, normal = _surface_geometry(positions, centers, radii, d_r)
     d_reg = np.maximum(d, d_min[:, None, None])
-    mag = k_obs[:, None, None] * (1.0 / d_reg - 1.0 / d_obs[:, None, None]) / d_reg**2
+    mag = _repulsion(k_obs[:, None, None], d_reg, d_obs[:, None, None])
     active = d < d_obs[:, None, None]
     if mask is not None:
         active &= mask[:, None, :]
@@ -114,6 +128,6 @@ def collision_term(positions: Array, k_col: Array, d_col: Array, d_min: Array, d
     normal = np.where(coincident[..., None], sign[None, :, :, None] * d_r[:, None, None, :], normal)
     d_eff = np.where(coincident, d_min[:, None, None], dist)
     d_safe = np.where(d_eff == 0.0, 1.0, d_eff)
-    mag = k_col[:, None, None] * (1.0 / d_safe - 1.0 / d_col[:, None, None]) / d_safe**2
+    mag = _repulsion(k_col[:, None, None], d_safe, d_col[:, None, None])
     mag = np.where((dist < d_col[:, None, None]) & off_diag, mag, 0.0)
     return np.asarray(np.einsum("bnm,bnmi->bni", mag, normal))

@@ -8,7 +8,9 @@ is reported as :class:`ScenarioError`, whose ``lines`` read
 
 from __future__ import annotations
 
+import contextlib
 import math
+import re
 import tomllib
 from collections.abc import Mapping
 from importlib import resources
@@ -94,11 +96,23 @@ class Formation(_Section):
 
     count: int = Field(5, ge=1, description="N, number of follower UAVs")
     v_shape: tuple[Vec3, ...] = Field(
-        ((0, 0, 0), (-15, 15, 0), (-15, -15, 0), (-30, 30, 0), (-30, -30, 0)),
+        (
+            (0.0, 0.0, 0.0),
+            (-15.0, 15.0, 0.0),
+            (-15.0, -15.0, 0.0),
+            (-30.0, 30.0, 0.0),
+            (-30.0, -30.0, 0.0),
+        ),
         description="O_V, m, leader frame",
     )
     single_file: tuple[Vec3, ...] = Field(
-        ((0, 0, 0), (-15, 0, 0), (-30, 0, 0), (-45, 0, 0), (-60, 0, 0)),
+        (
+            (0.0, 0.0, 0.0),
+            (-15.0, 0.0, 0.0),
+            (-30.0, 0.0, 0.0),
+            (-45.0, 0.0, 0.0),
+            (-60.0, 0.0, 0.0),
+        ),
         description="O_L, m, leader frame",
     )
     smoothing: float = Field(0.1, gt=0, le=1, description="λ_f, in (0, 1]")
@@ -156,12 +170,74 @@ class Reference(_Section):
     single_file_windows: tuple[tuple[float, float], ...] | None = None
 
 
-class _CrossFieldError(ValueError):
-    """Raised by :meth:`Scenario._cross_checks` with every (field, rule) it found."""
+#: A cross-field problem: the field to name, the rule broken, and every field the rule reads.
+_Problem = tuple[str, str, tuple[str, ...]]
 
-    def __init__(self, problems: list[tuple[str, str]]):
-        super().__init__("; ".join(f"{f}: {r}" for f, r in problems))
+
+class _CrossFieldError(ValueError):
+    """Raised by :meth:`Scenario._cross_checks` with every problem it found."""
+
+    def __init__(self, problems: list[_Problem]):
+        super().__init__("; ".join(f"{f}: {r}" for f, r, _ in problems))
         self.problems = problems
+
+
+def _cross_field_problems(
+    sim: Simulation | None,
+    lead: Leader | None,
+    form: Formation | None,
+    ctl: Control | None,
+    obstacles: list[tuple[int, Obstacle]],
+) -> list[_Problem]:
+    """Rules between fields; a rule whose sections are missing (invalid) is skipped."""
+    problems: list[_Problem] = []
+
+    def check(ok: bool, field: str, rule: str, got: object, *others: str) -> None:
+        if not ok:
+            problems.append((field, f"{rule} (got {got})", (field, *others)))
+
+    if sim is not None:
+        check(sim.dt <= sim.duration, "simulation.dt",
+              f"must be <= simulation.duration ({sim.duration:g})", sim.dt,
+              "simulation.duration")  # fmt: skip
+    if ctl is not None:
+        for other in ("d_obs", "d_col"):
+            check(ctl.d_min < getattr(ctl, other), "control.d_min",
+                  f"must be < control.{other} ({getattr(ctl, other):g}), or repulsion attracts",
+                  ctl.d_min, f"control.{other}")  # fmt: skip
+    if ctl is not None and lead is not None:
+        check(ctl.speed_min <= lead.speed_ref, "control.speed_min",
+              f"must be <= leader.speed_ref ({lead.speed_ref:g})", ctl.speed_min,
+              "leader.speed_ref")  # fmt: skip
+        check(lead.speed_ref <= ctl.speed_max, "leader.speed_ref",
+              f"must be <= control.speed_max ({ctl.speed_max:g})", lead.speed_ref,
+              "control.speed_max")  # fmt: skip
+    if form is None:
+        return problems
+    for key in ("v_shape", "single_file"):
+        offsets = getattr(form, key)
+        check(len(offsets) == form.count, f"formation.{key}",
+              f"must have formation.count = {form.count} offsets", len(offsets),
+              "formation.count")  # fmt: skip
+        first: dict[tuple[float, float, float], int] = {}
+        for i, o in enumerate(offsets):
+            j = first.setdefault(o, i)
+            check(j == i, f"formation.{key}", f"offsets {j} and {i} must differ", list(o))
+    if lead is not None and len(form.v_shape) == form.count:
+        starts = _start_positions(lead, form)
+        for j, ob in obstacles:
+            for i, p in enumerate(starts):
+                surface = math.dist(p, ob.center) - ob.radius
+                check(surface > 0.0, f"obstacles.{j}", f"UAV {i} must not start inside",
+                      f"surface distance {surface:.3g} m", "leader.start", "leader.heading",
+                      "formation.v_shape")  # fmt: skip
+    return problems
+
+
+def _start_positions(lead: Leader, form: Formation) -> list[tuple[float, float, float]]:
+    fx, fy, _ = lead.heading
+    sx, sy, sz = lead.start
+    return [(sx + a * fx - b * fy, sy + a * fy + b * fx, sz + c) for a, b, c in form.v_shape]
 
 
 class Scenario(_Section):
@@ -179,45 +255,10 @@ class Scenario(_Section):
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
-        problems: list[tuple[str, str]] = []
-        sim, ctl, form, lead = self.simulation, self.control, self.formation, self.leader
-
-        def check(ok: bool, field: str, rule: str, got: object) -> None:
-            if not ok:
-                problems.append((field, f"{rule} (got {got})"))
-
-        check(
-            sim.dt <= sim.duration,
-            "simulation.dt",
-            f"must be <= simulation.duration ({sim.duration})",
-            sim.dt,
-        )
-        check(
-            ctl.speed_min <= lead.speed_ref,
-            "control.speed_min",
-            f"must be <= leader.speed_ref ({lead.speed_ref})",
-            ctl.speed_min,
-        )
-        check(
-            lead.speed_ref <= ctl.speed_max,
-            "leader.speed_ref",
-            f"must be <= control.speed_max ({ctl.speed_max})",
-            lead.speed_ref,
-        )
-        for key in ("v_shape", "single_file"):
-            offsets = getattr(form, key)
-            check(
-                len(offsets) == form.count,
-                f"formation.{key}",
-                f"must have formation.count = {form.count} offsets",
-                len(offsets),
-            )
-            first: dict[tuple[float, float, float], int] = {}
-            for i, o in enumerate(offsets):
-                j = first.setdefault(o, i)
-                check(j == i, f"formation.{key}", f"offsets {j} and {i} must differ", list(o))
-        if len(form.v_shape) == form.count:
-            problems.extend(_start_inside_obstacle(self))
+        problems = _cross_field_problems(
+            self.simulation, self.leader, self.formation, self.control,
+            list(enumerate(self.obstacles)),
+        )  # fmt: skip
         if problems:
             raise _CrossFieldError(problems)
         return self
@@ -235,15 +276,7 @@ class Scenario(_Section):
 
     def start_positions(self) -> list[tuple[float, float, float]]:
         """``p_i(0) = p_l(0) + o_i^V`` in the world frame, m, one per UAV."""
-        d_f, d_r, d_u = self.leader_frame()
-        sx, sy, sz = self.leader.start
-        return [
-            tuple(
-                s + a * f + b * r + c * u
-                for s, f, r, u in zip((sx, sy, sz), d_f, d_r, d_u, strict=True)
-            )  # type: ignore[misc]
-            for a, b, c in self.formation.v_shape
-        ]
+        return _start_positions(self.leader, self.formation)
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as plain TOML-ready data (every default written out)."""
@@ -253,22 +286,6 @@ class Scenario(_Section):
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
         """A new scenario with dotted-key ``overrides`` applied and the whole validated again."""
         return _validate(apply_overrides(self.to_dict(), overrides), "<scenario>", set(overrides))
-
-
-def _start_inside_obstacle(sc: Scenario) -> list[tuple[str, str]]:
-    starts = sc.start_positions()
-    out = []
-    for j, ob in enumerate(sc.obstacles):
-        for i, p in enumerate(starts):
-            surface = math.dist(p, ob.center) - ob.radius
-            if surface <= 0.0:
-                out.append(
-                    (
-                        f"obstacles.{j}",
-                        f"UAV {i} must not start inside (got surface {surface:.3g} m)",
-                    )
-                )
-    return out
 
 
 def _to_lists(value: Any) -> Any:
@@ -318,23 +335,58 @@ def _format_errors(exc: ValidationError, source: str, from_overrides: set[str]) 
         ctx = err.get("ctx") or {}
         inner = ctx.get("error")
         if isinstance(inner, _CrossFieldError):
-            pairs = inner.problems
+            problems = inner.problems
         else:
             loc = tuple(p for p in err["loc"] if not str(p).startswith("function-"))
             kind = err["type"]
+            if kind == "missing" and loc and isinstance(loc[-1], int):
+                loc, kind = loc[:-1], "too_short"  # a short fixed-length array
+                ctx = {"min_length": int(err["loc"][-1]) + 1, "actual_length": len(err["input"])}
             if kind in ("too_short", "too_long"):
                 rule = f"must have {_expected_length(ctx)} items (got {ctx.get('actual_length')})"
             elif kind == "value_error":
                 rule = str(inner) if inner is not None else err["msg"]
             else:
-                rule = _RULES.get(kind, err["msg"]).format(**ctx)
+                rule = _RULES.get(kind, err["msg"]).format(
+                    **{k: f"{v:g}" if isinstance(v, float) else v for k, v in ctx.items()}
+                )
             if kind not in ("missing", "too_short", "too_long") and "input" in err:
                 rule += f" (got {_show(err['input'])})"
-            pairs = [(_field_name(loc), rule)]
-        for field, rule in pairs:
-            src = "--set" if _overridden(field, from_overrides) else source
-            lines.append(f"error: {src}: {field}: {rule}")
+            problems = [(_field_name(loc), rule, (_field_name(loc),))]
+        lines.extend(_problem_lines(problems, source, from_overrides))
     return lines
+
+
+def _problem_lines(problems: list[_Problem], source: str, from_overrides: set[str]) -> list[str]:
+    """``error: SOURCE: FIELD: RULE`` lines; SOURCE is ``--set`` when an override is involved."""
+    lines = []
+    for field, rule, involved in problems:
+        overridden = any(_overridden(f, from_overrides) for f in involved)
+        lines.append(f"error: {'--set' if overridden else source}: {field}: {rule}")
+    return lines
+
+
+def _valid_sections(data: Any, failed: set[str]) -> tuple[list[Any], list[tuple[int, Obstacle]]]:
+    """Sections of raw ``data`` with the ``failed`` fields left at their defaults, validated
+    one by one (``None`` where a section still fails), and the obstacles that validate."""
+    sections: list[Any] = []
+    for key, model in (
+        ("simulation", Simulation), ("leader", Leader), ("formation", Formation),
+        ("control", Control),
+    ):  # fmt: skip
+        raw = data.get(key, {})
+        if isinstance(raw, dict):
+            raw = {k: v for k, v in raw.items() if f"{key}.{k}" not in failed}
+        try:
+            sections.append(model.model_validate(raw))
+        except ValidationError:
+            sections.append(None)
+    obstacles = []
+    raw_obstacles = data.get("obstacles", [])
+    for j, item in enumerate(raw_obstacles if isinstance(raw_obstacles, list) else []):
+        with contextlib.suppress(ValidationError):
+            obstacles.append((j, Obstacle.model_validate(item)))
+    return sections, obstacles
 
 
 def _expected_length(ctx: Mapping[str, Any]) -> str:
@@ -424,13 +476,14 @@ def builtin_scenarios() -> dict[str, str]:
 
 
 def _read(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
-    text_name = str(name_or_path)
-    path = Path(text_name)
-    builtin = resources.files("uavform.scenarios").joinpath(f"{text_name}.toml")
-    if not path.suffix and "/" not in text_name and builtin.is_file():
-        text, source = builtin.read_text(encoding="utf-8"), text_name
+    """Raw TOML data and the source name used in error lines."""
+    source = str(name_or_path)
+    path = Path(source)
+    builtin = resources.files("uavform.scenarios").joinpath(f"{source}.toml")
+    is_builtin = not path.suffix and "/" not in source and builtin.is_file()
+    if is_builtin:
+        text = builtin.read_text(encoding="utf-8")
     elif path.is_file():
-        source = text_name
         try:
             text = path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
@@ -438,19 +491,36 @@ def _read(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
     else:
         known = ", ".join(builtin_scenarios())
         raise ScenarioError(
-            [f"error: {text_name}: no such file or built-in scenario (built-in: {known})"]
+            [f"error: {source}: no such file or built-in scenario (built-in: {known})"]
         )
     try:
-        return tomllib.loads(text), source
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError([f"error: {source}: not valid TOML: {exc}"]) from None
+    if not is_builtin:
+        # a hand-written file without a name is named after the file, so runs/<name> is useful
+        stem = re.sub(r"[^a-z0-9-]+", "-", path.stem.lower()).strip("-")
+        data.setdefault("name", stem or "scenario")
+    return data, source
 
 
 def _validate(data: dict[str, Any], source: str, from_overrides: set[str]) -> Scenario:
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
-        raise ScenarioError(_format_errors(exc, source, from_overrides)) from None
+        lines = _format_errors(exc, source, from_overrides)
+        if not any(isinstance((e.get("ctx") or {}).get("error"), _CrossFieldError)
+                   for e in exc.errors()):  # fmt: skip
+            # the model-level rules did not run: check those that read only valid fields
+            failed = {".".join(str(p) for p in e["loc"][:2]) for e in exc.errors()}
+            (sim, lead, form, ctl), obstacles = _valid_sections(data, failed)
+            problems = [
+                pr
+                for pr in _cross_field_problems(sim, lead, form, ctl, obstacles)
+                if not any(_overridden(f, failed) for f in pr[2])
+            ]
+            lines.extend(_problem_lines(problems, source, from_overrides))
+        raise ScenarioError(lines) from None
 
 
 def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:

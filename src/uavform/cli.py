@@ -1,0 +1,217 @@
+"""The command line (SPEC §4), thin over the library.
+
+Exit status: 0 done; 2 bad input (usage, scenario, ``--set``, output folder) with ``error: …``
+lines on stderr and no traceback; 1 an unexpected failure. Progress is shown on a terminal.
+"""
+
+from __future__ import annotations
+
+import sys
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import click
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from uavform.engine import simulate
+from uavform.folder import check_output_folder, rewrite_outputs, write_run_folder
+from uavform.metrics import METRIC_DESCRIPTIONS
+from uavform.run import RunFolderError
+from uavform.scenario import (
+    Scenario,
+    ScenarioError,
+    builtin_scenarios,
+    dump_scenario,
+    load_scenario,
+    parse_override,
+)
+
+__all__ = ["app", "main"]
+
+#: Metrics shown in the terminal summary after a run.
+_SUMMARY = (
+    "mean_control_accel",
+    "speed_min",
+    "speed_max",
+    "initial_min_separation",
+    "min_separation",
+    "min_obstacle_clearance",
+    "single_file_fraction",
+    "single_file_windows",
+)
+
+
+class _InputError(Exception):
+    """Bad user input: the lines are printed as they are and the exit status is 2."""
+
+    def __init__(self, lines: list[str]):
+        super().__init__("\n".join(lines))
+        self.lines = lines
+
+
+def _stderr() -> Console:
+    return Console(stderr=True, highlight=False)
+
+
+@contextmanager
+def _progress(label: str) -> Iterator[Callable[[int, int], None] | None]:
+    """A progress bar on a terminal (stderr), nothing otherwise."""
+    console = _stderr()
+    if not console.is_terminal:
+        yield None
+        return
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task(label, total=None)
+
+        def update(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        yield update
+
+
+def _load(scenario: str, sets: Sequence[str]) -> Scenario:
+    try:
+        overrides = dict(parse_override(s) for s in sets)
+        return load_scenario(scenario, overrides)
+    except ScenarioError as exc:
+        raise _InputError(exc.lines) from None
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.3f}"
+    if isinstance(value, list):
+        return ", ".join(f"[{a:.2f}, {b:.2f}]" for a, b in value) or "none"
+    return "–" if value is None else str(value)
+
+
+_SET_HELP = (
+    "Override one scenario field, e.g. --set control.kp=6 or --set leader.start=[0,0,30]. "
+    "VALUE is TOML (a bare word is a string); validated like the file. Repeatable."
+)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="uavform", prog_name="uavform")
+def app() -> None:
+    """uavform: multi-UAV formation flight in constrained spaces.
+
+    Simulates the paper's virtual-leader controller (V-shape / single-file switching,
+    APF obstacle avoidance, inter-UAV repulsion, speed bounds) and writes a run folder
+    with the trajectory, metrics, a report and figures.
+    """
+
+
+@app.command()
+@click.argument("scenario", default="paper")
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path),
+    help="Run folder to write (default: runs/<scenario name>). An existing folder is only "
+    "replaced when it is a uavform run.",
+)
+@click.option("--set", "sets", multiple=True, metavar="SECTION.KEY=VALUE", help=_SET_HELP)
+@click.option("--no-figures", is_flag=True, help="Skip the PNG figures (faster).")
+def run(scenario: str, out: Path | None, sets: tuple[str, ...], no_figures: bool) -> None:
+    """Simulate SCENARIO (a built-in name or a TOML path; default: paper) and write its run
+    folder: scenario.toml, trajectory.parquet, metrics.json, report.md, figures/."""
+    sc = _load(scenario, sets)
+    folder = out if out is not None else Path("runs") / sc.name
+    try:
+        check_output_folder(folder)
+    except RunFolderError as exc:
+        raise _InputError([f"error: --out: {exc}"]) from None
+    with _progress(f"simulating {sc.name}") as bar:
+        result = simulate(sc, progress=bar)
+    with _progress("writing run folder and figures") as bar:
+        write_run_folder(result, folder, figures=not no_figures, progress=bar)
+    metrics = result.metrics()
+    table = Table(title=f"{sc.name}: {sc.steps + 1} samples × {sc.formation.count} UAVs")
+    table.add_column("measure")
+    table.add_column("value", justify="right")
+    table.add_column("unit")
+    for key in _SUMMARY:
+        name, unit = METRIC_DESCRIPTIONS[key]
+        table.add_row(name, _fmt(metrics[key]), unit)
+    console = Console(highlight=False)
+    console.print(table)
+    console.print(f"wrote {folder}/ (report: {folder / 'report.md'})")
+
+
+@app.command()
+def scenarios() -> None:
+    """List the built-in scenarios with their descriptions."""
+    table = Table(title="built-in scenarios (use the name with `uavform run NAME`)")
+    table.add_column("name")
+    table.add_column("description")
+    for name, description in builtin_scenarios().items():
+        table.add_row(name, description)
+    Console(highlight=False).print(table)
+
+
+@app.command()
+@click.argument("scenario")
+@click.option("--set", "sets", multiple=True, metavar="SECTION.KEY=VALUE", help=_SET_HELP)
+def show(scenario: str, sets: tuple[str, ...]) -> None:
+    """Print SCENARIO fully resolved (every default written out) as TOML."""
+    click.echo(dump_scenario(_load(scenario, sets)), nl=False)
+
+
+@app.command()
+@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.option("--no-figures", is_flag=True, help="Rewrite report.md and metrics.json only.")
+def report(run_dir: Path, no_figures: bool) -> None:
+    """Draw the figures and report.md of RUN_DIR again, from its saved trajectory."""
+    try:
+        with _progress("drawing figures") as bar:
+            rewrite_outputs(run_dir, figures=not no_figures, progress=bar)
+    except RunFolderError as exc:
+        raise _InputError(
+            [
+                line if line.startswith("error:") else f"error: {line}"
+                for line in str(exc).splitlines()
+            ]
+        ) from None
+    click.echo(f"rewrote {run_dir}/report.md" + ("" if no_figures else " and figures/"))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    try:
+        app.main(args, prog_name="uavform", standalone_mode=False)
+    except _InputError as exc:
+        for line in exc.lines:
+            print(line, file=sys.stderr)
+        return 2
+    except click.exceptions.UsageError as exc:
+        print(f"error: {exc.format_message()}", file=sys.stderr)
+        if exc.ctx is not None:
+            print(exc.ctx.get_usage(), file=sys.stderr)
+            print(f"Try '{exc.ctx.command_path} --help' for help.", file=sys.stderr)
+        return 2
+    except click.exceptions.Exit as exc:
+        return int(exc.exit_code)
+    except click.exceptions.Abort:
+        print("error: aborted", file=sys.stderr)
+        return 1
+    except click.ClickException as exc:
+        print(f"error: {exc.format_message()}", file=sys.stderr)
+        return exc.exit_code
+    except Exception as exc:  # any other failure is a bug: say so, with the traceback
+        traceback.print_exc(file=sys.stderr)
+        print(f"error: unexpected failure: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
+    return 0
