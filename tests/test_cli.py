@@ -69,7 +69,7 @@ def test_rerun_replaces_a_run_folder() -> None:
         (["--set", "simulation.dt=0"], "simulation.dt"),
         (["--set", "simulation.dt=5", "--set", "simulation.duration=1"], "simulation.dt"),
         (["--set", "leader.heading=[0,0,1]"], "leader.heading"),
-        (["--set", "formation.count=4"], "formation.v_shape"),
+        (["--set", "formation.v_shape=[[0,0,0],[-5,5,0]]"], "formation.v_shape"),
         (["--set", "control.kp=abc"], "control.kp"),
         (["--set", "control.kp=inf"], "control.kp"),
         (["--set", "control.kp"], "control.kp"),

@@ -141,8 +141,8 @@ BAD_FILES = [
      "formation.v_shape"),
     ("single-file-too-long", "[formation]\nsingle_file = [[0,0,0],[-15,0,0],[-30,0,0],"
      "[-45,0,0],[-60,0,0],[-75,0,0]]\n", "formation.single_file"),
-    ("count-without-offsets", "[formation]\ncount = 3\n",
-     ("formation.v_shape", "formation.single_file")),
+    ("count-against-given-offsets", "[formation]\ncount = 3\nv_shape = [[0,0,0],[-15,15,0],"
+     "[-15,-15,0],[-30,30,0],[-30,-30,0]]\n", "formation.v_shape"),
     ("identical-v-offsets", "[formation]\nv_shape = [[0,0,0],[-15,15,0],[-15,15,0],"
      "[-30,30,0],[-30,-30,0]]\n", "formation.v_shape"),
     ("identical-file-offsets", "[formation]\nsingle_file = [[0,0,0],[-15,0,0],[-30,0,0],"
@@ -314,7 +314,7 @@ def test_dump_writes_every_default_out() -> None:
     for section, keys in {
         "simulation": {"duration", "dt", "seed"},
         "leader": {"start", "heading", "speed_ref", "lambda_s", "error_threshold", "error_scale"},
-        "formation": {"count", "v_shape", "single_file", "smoothing"},
+        "formation": {"count", "pattern", "spacing", "file_spacing", "file_columns", "smoothing"},
         "detection": {"range", "lateral"},
         "control": {"kp", "kv", "k_obs", "d_obs", "d_min", "k_col", "d_col", "speed_min",
                     "speed_max"},
@@ -371,3 +371,32 @@ def test_scenario_reference_documents_every_field() -> None:
         assert f"[{section}]" in doc
         for field in model.model_fields:
             assert f"| `{field}` |" in doc, f"{section}.{field} missing from docs/scenario.md"
+
+
+def test_offsets_are_generated_for_any_count() -> None:
+    sc = load_scenario("paper", {"formation.count": 7})
+    assert sc.formation.v_shape == (
+        (0.0, 0.0, 0.0), (-15.0, 15.0, 0.0), (-15.0, -15.0, 0.0), (-30.0, 30.0, 0.0),
+        (-30.0, -30.0, 0.0), (-45.0, 45.0, 0.0), (-45.0, -45.0, 0.0),
+    )  # fmt: skip
+    assert sc.formation.single_file == tuple((-15.0 * i, 0.0, 0.0) for i in range(7))
+    text = dump_scenario(sc)
+    assert "v_shape" not in text  # generated: left out, so a new count regenerates
+    assert load_scenario("paper", {"formation.count": 7}).with_overrides(
+        {"formation.count": 3}
+    ).formation.v_shape == ((0.0, 0.0, 0.0), (-15.0, 15.0, 0.0), (-15.0, -15.0, 0.0))
+
+
+def test_block_pattern_and_narrow_files() -> None:
+    sc = load_scenario(
+        "open-field",
+        {"formation.count": 10, "formation.pattern": "block", "formation.columns": 4,
+         "formation.spacing": [10.0, 12.0], "formation.file_columns": 2,
+         "formation.file_spacing": 9.0},
+    )  # fmt: skip
+    v = sc.formation.v_shape
+    assert v[:4] == ((0.0, -18.0, 0.0), (0.0, -6.0, 0.0), (0.0, 6.0, 0.0), (0.0, 18.0, 0.0))
+    assert v[8:] == ((-20.0, -6.0, 0.0), (-20.0, 6.0, 0.0))  # the remainder row is centred
+    f = sc.formation.single_file
+    assert f[:3] == ((0.0, -6.0, 0.0), (0.0, 6.0, 0.0), (-9.0, -6.0, 0.0))
+    assert len(set(v)) == len(set(f)) == 10

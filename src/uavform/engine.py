@@ -1,40 +1,72 @@
 """The sample-by-sample loop of SPEC §1 over a batch of scenarios, and its recording.
 
-Contract: :func:`run_batch` advances ``B`` scenarios together, composing the pure terms of
-:mod:`uavform.formation`, :mod:`uavform.leader` and :mod:`uavform.forces` in the order SPEC §1
-fixes; :func:`simulate` is a batch of one. One run is a batch of one: there is no second copy
-of the physics.
+Contract: :func:`run_batch` advances ``B`` scenarios together — members may differ in UAV
+count, obstacles, gains, heading, ``Δt`` and duration (padded and masked, see
+:class:`~uavform.params.BatchParams`) — through a *backend* that computes one sample
+(``numpy``: :mod:`uavform.step_numpy`, the reference; ``numba``: the compiled kernels).
+It records every ``every``-th sample (or none) and accumulates the measures from every sample
+on the fly. :func:`simulate` is a batch of one: there is no second copy of the physics.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import importlib
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from types import ModuleType
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from uavform.forces import collision_term, obstacle_term, tracking_term
-from uavform.formation import restricted_space, smooth_offsets, target_offsets
-from uavform.geometry import clip_speed, offsets_to_world
-from uavform.leader import centre_error, leader_speed
+from uavform.geometry import offsets_to_world
+from uavform.metrics import MetricsAccumulator
 from uavform.params import BatchParams
 from uavform.run import Run
 from uavform.scenario import Scenario
 
-__all__ = ["Recording", "run_batch", "simulate"]
+__all__ = [
+    "BACKENDS",
+    "Recording",
+    "run_batch",
+    "runs_from_recording",
+    "simulate",
+    "simulate_batch",
+]
 
 Array = NDArray[np.float64]
 
 #: Called as ``progress(done, total)`` every few hundred samples.
 Progress = Callable[[int, int], None]
 
+Backend = Literal["auto", "numpy", "numba"]
+
+#: Backend name → module providing ``sample`` and ``advance`` (see :mod:`uavform.step_numpy`).
+BACKENDS = {"numpy": "uavform.step_numpy", "numba": "uavform.step_numba"}
+
+
+def _backend(name: str) -> ModuleType:
+    if name == "auto":
+        try:
+            return importlib.import_module(BACKENDS["numba"])
+        except ImportError:
+            return importlib.import_module(BACKENDS["numpy"])
+    if name not in BACKENDS:
+        raise ValueError(f"`backend` must be one of auto, {', '.join(BACKENDS)} (got {name!r})")
+    return importlib.import_module(BACKENDS[name])
+
 
 @dataclass(frozen=True)
 class Recording:
-    """Every sample of a batch, time first: ``(K+1, B, N, 3)`` for UAV arrays, ``(K+1, B, 3)``
-    for the leader, ``(K+1, B)`` for ``mode`` (χ) and ``centre_error`` (m). Units SI."""
+    """The recorded samples of a batch, time first.
 
+    ``steps`` ``(S,)``: the sample indices ``k`` recorded. UAV arrays ``(S, B, N, 3)``, leader
+    arrays ``(S, B, 3)``, ``mode`` (χ) and ``centre_error`` (m) ``(S, B)``. Units SI. ``every``
+    is the recording stride; ``metrics`` holds the measures of every sample.
+    """
+
+    steps: NDArray[np.int64]
+    every: int
     position: Array
     velocity: Array
     command: Array
@@ -43,81 +75,160 @@ class Recording:
     leader_velocity: Array
     mode: NDArray[np.bool_]
     centre_error: Array
+    metrics: MetricsAccumulator
 
 
-def run_batch(params: BatchParams, progress: Progress | None = None) -> Recording:
-    """Run SPEC §1 for every scenario in ``params`` and record every sample ``k = 0 … K``."""
+def _recorded_steps(params: BatchParams, every: int, record: bool) -> NDArray[np.int64]:
+    if not record:
+        return np.zeros(0, dtype=np.int64)
+    ks = np.arange(0, params.steps + 1, every, dtype=np.int64)
+    return np.union1d(ks, params.steps_each)
+
+
+def run_batch(
+    params: BatchParams,
+    progress: Progress | None = None,
+    *,
+    every: int = 1,
+    record: bool = True,
+    backend: Backend = "numpy",
+) -> Recording:
+    """Run SPEC §1 for every member of ``params``, ``k = 0 … K_b``.
+
+    Records the samples ``k`` with ``k % every == 0`` and each member's last sample ``K_b``
+    (none when ``record`` is false); the measures always come from every sample.
+    """
+    if every < 1:
+        raise ValueError(f"`every` must be >= 1 (got {every})")
+    step = _backend(backend)
     P = params
     K, B, N = P.steps, P.batch, P.count
+    steps = _recorded_steps(P, every, record)
+    slot = {int(k): i for i, k in enumerate(steps)}
+    S = len(steps)
     rec = Recording(
-        position=np.empty((K + 1, B, N, 3)),
-        velocity=np.empty((K + 1, B, N, 3)),
-        command=np.empty((K + 1, B, N, 3)),
-        offset=np.empty((K + 1, B, N, 3)),
-        leader_position=np.empty((K + 1, B, 3)),
-        leader_velocity=np.empty((K + 1, B, 3)),
-        mode=np.empty((K + 1, B), dtype=bool),
-        centre_error=np.empty((K + 1, B)),
+        steps=steps,
+        every=every,
+        position=np.empty((S, B, N, 3)),
+        velocity=np.empty((S, B, N, 3)),
+        command=np.empty((S, B, N, 3)),
+        offset=np.empty((S, B, N, 3)),
+        leader_position=np.empty((S, B, 3)),
+        leader_velocity=np.empty((S, B, 3)),
+        mode=np.empty((S, B), dtype=bool),
+        centre_error=np.empty((S, B)),
+        metrics=MetricsAccumulator(P.dt, P.steps_each, P.uav_mask),
     )
     p_l = P.start.copy()
     p = p_l[:, None, :] + offsets_to_world(P.v_shape, P.d_f, P.d_r, P.d_u)
     v = np.broadcast_to(P.v_ref[:, None, None] * P.d_f[:, None, :], (B, N, 3)).copy()
     o_prev = P.v_shape
-    dt = P.dt[:, None, None]
     for k in range(K + 1):
-        chi = restricted_space(
-            p_l, P.centers, P.radii, P.d_f, P.d_r, P.d_u, P.det_range, P.det_lateral
+        s = step.sample(P, p, v, p_l, o_prev)
+        desired = p_l[:, None, :] + s.offset
+        rec.metrics.update(
+            k,
+            np.linalg.norm(s.command, axis=-1)[None],
+            np.linalg.norm(v, axis=-1)[None],
+            np.linalg.norm(p - desired, axis=-1)[None],
+            np.linalg.norm(v - s.leader_velocity[:, None, :], axis=-1)[None],
+            s.mode[None],
+            s.min_separation[None],
+            s.clearance[None],
         )
-        o_leader = smooth_offsets(
-            o_prev, target_offsets(chi, P.v_shape, P.single_file), P.smoothing
-        )
-        o = offsets_to_world(o_leader, P.d_f, P.d_r, P.d_u)
-        desired = p_l[:, None, :] + o
-        e_c = centre_error(p, p_l, o)
-        v_l = leader_speed(e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)[:, None] * P.d_f
-        u = (
-            tracking_term(p, v, desired, v_l, P.kp, P.kv)
-            + obstacle_term(p, P.centers, P.radii, P.k_obs, P.d_obs, P.d_min, P.d_r, P.mask)
-            + collision_term(p, P.k_col, P.d_col, P.d_min, P.d_r)
-        )
-        rec.position[k], rec.velocity[k], rec.command[k], rec.offset[k] = p, v, u, o
-        rec.leader_position[k], rec.leader_velocity[k] = p_l, v_l
-        rec.mode[k], rec.centre_error[k] = chi, e_c
+        i = slot.get(k)
+        if i is not None:
+            rec.position[i], rec.velocity[i], rec.command[i], rec.offset[i] = (
+                p, v, s.command, s.offset
+            )  # fmt: skip
+            rec.leader_position[i], rec.leader_velocity[i] = p_l, s.leader_velocity
+            rec.mode[i], rec.centre_error[i] = s.mode, s.centre_error
         if k < K:
-            v = clip_speed(v + u * dt, P.v_min, P.v_max, P.d_f)
-            p = p + v * dt
-            p_l = p_l + v_l * P.dt[:, None]
-        o_prev = o_leader
+            p, v, p_l = step.advance(P, p, v, p_l, s)
+        o_prev = s.offset_leader
         if progress is not None and (k % 250 == 0 or k == K):
             progress(k + 1, K + 1)
     return rec
 
 
-def runs_from_recording(rec: Recording, scenarios: list[Scenario]) -> list[Run]:
+def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[Run]:
     """Split a batch recording into one :class:`Run` per scenario (contiguous copies)."""
     out = []
     for b, sc in enumerate(scenarios):
+        kb, n = sc.steps, sc.formation.count
+        take = np.flatnonzero(
+            (rec.steps <= kb) & ((rec.steps % rec.every == 0) | (rec.steps == kb))
+        )
+        steps = rec.steps[take]
+
+        def pick(a: NDArray[Any], uav: bool = False) -> NDArray[Any]:
+            picked = a[take, b, :n] if uav else a[take, b]  # noqa: B023 - used at once
+            return np.ascontiguousarray(picked)
+
+        summary = rec.metrics.result(b)
+        summary["duration"] = sc.simulation.duration
         out.append(
             Run(
                 scenario=sc,
-                t=np.arange(sc.steps + 1, dtype=np.float64) * sc.simulation.dt,
-                position=np.ascontiguousarray(rec.position[:, b]),
-                velocity=np.ascontiguousarray(rec.velocity[:, b]),
-                command=np.ascontiguousarray(rec.command[:, b]),
-                offset=np.ascontiguousarray(rec.offset[:, b]),
-                leader_position=np.ascontiguousarray(rec.leader_position[:, b]),
-                leader_velocity=np.ascontiguousarray(rec.leader_velocity[:, b]),
-                mode=np.ascontiguousarray(rec.mode[:, b]),
-                centre_error=np.ascontiguousarray(rec.centre_error[:, b]),
+                t=steps.astype(np.float64) * sc.simulation.dt,
+                position=pick(rec.position, True),
+                velocity=pick(rec.velocity, True),
+                command=pick(rec.command, True),
+                offset=pick(rec.offset, True),
+                leader_position=pick(rec.leader_position),
+                leader_velocity=pick(rec.leader_velocity),
+                mode=pick(rec.mode),
+                centre_error=pick(rec.centre_error),
+                step=steps,
+                summary=summary,
             )
         )
     return out
 
 
-def simulate(scenario: Scenario, progress: Progress | None = None) -> Run:
+def simulate_batch(
+    scenarios: Sequence[Scenario],
+    progress: Progress | None = None,
+    *,
+    record_every: int = 1,
+    metrics_only: bool = False,
+    backend: Backend = "auto",
+) -> list[Run]:
+    """Simulate many scenarios in one vectorised pass along the batch axis.
+
+    Members may differ in UAV count, obstacles, gains, offsets, heading, ``Δt`` and duration.
+    ``record_every`` keeps every m-th sample (and the last); ``metrics_only`` keeps none —
+    the measures (``Run.metrics()``) still come from every sample. ``backend``: ``"numpy"``
+    (reference), ``"numba"`` (compiled) or ``"auto"`` (numba when installed). Returns one
+    :class:`Run` per scenario, in order.
+    """
+    scenarios = list(scenarios)
+    if not scenarios:
+        return []
+    rec = run_batch(
+        BatchParams.from_scenarios(scenarios),
+        progress,
+        every=record_every,
+        record=not metrics_only,
+        backend=backend,
+    )
+    return runs_from_recording(rec, scenarios)
+
+
+def simulate(
+    scenario: Scenario,
+    progress: Progress | None = None,
+    *,
+    record_every: int = 1,
+    metrics_only: bool = False,
+    backend: Backend = "auto",
+) -> Run:
     """Simulate one scenario (a batch of one) and return its :class:`~uavform.run.Run`.
 
-    ``progress``, when given, is called as ``progress(samples_done, samples_total)``.
+    ``progress``, when given, is called as ``progress(samples_done, samples_total)``; the
+    other options are those of :func:`simulate_batch`.
     """
-    rec = run_batch(BatchParams.from_scenarios([scenario]), progress)
-    return runs_from_recording(rec, [scenario])[0]
+    return simulate_batch(
+        [scenario], progress, record_every=record_every, metrics_only=metrics_only,
+        backend=backend,
+    )[0]  # fmt: skip

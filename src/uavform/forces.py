@@ -110,13 +110,20 @@ def obstacle_clearance(positions: Array, centers: Array, radii: Array) -> Array:
     return np.asarray(np.linalg.norm(diff, axis=-1) - radii[..., None, :])
 
 
-def collision_term(positions: Array, k_col: Array, d_col: Array, d_min: Array, d_r: Array) -> Array:
+def collision_term(
+    positions: Array,
+    k_col: Array,
+    d_col: Array,
+    d_min: Array,
+    d_r: Array,
+    uav_mask: NDArray[np.bool_] | None = None,
+) -> Array:
     """Inter-UAV repulsion (eqs. 11–12).
 
     Each other UAV ``m`` with ``d_im < d_col`` adds ``K_col (1/d_im − 1/d_col) / d_im² · n_im``.
     ``positions`` m ``(B, N, 3)``; ``k_col`` m⁴/s², ``d_col`` m, ``d_min`` m: ``(B,)``;
-    ``d_r`` ``(B, 3)``. Returns m/s², ``(B, N, 3)``. Equal and opposite pairwise, so the
-    forces sum to zero over the group.
+    ``d_r`` ``(B, 3)``; ``uav_mask`` ``(B, N)`` marks real UAVs (``None``: all). Returns m/s²,
+    ``(B, N, 3)``. Equal and opposite pairwise, so the forces sum to zero over the group.
     """
     n = positions.shape[1]
     diff = positions[:, :, None, :] - positions[:, None, :, :]
@@ -129,5 +136,8 @@ def collision_term(positions: Array, k_col: Array, d_col: Array, d_min: Array, d
     d_eff = np.where(coincident, d_min[:, None, None], dist)
     d_safe = np.where(d_eff == 0.0, 1.0, d_eff)
     mag = _repulsion(k_col[:, None, None], d_safe, d_col[:, None, None])
-    mag = np.where((dist < d_col[:, None, None]) & off_diag, mag, 0.0)
+    active = (dist < d_col[:, None, None]) & off_diag
+    if uav_mask is not None:
+        active &= uav_mask[:, :, None] & uav_mask[:, None, :]
+    mag = np.where(active, mag, 0.0)
     return np.asarray(np.einsum("bnm,bnmi->bni", mag, normal))

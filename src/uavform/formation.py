@@ -1,6 +1,8 @@
-"""Formation references: the restricted-space flag (eqs. 4–5) and offset smoothing (eqs. 6–7).
+"""Formation references: offset generators, the restricted-space flag (eqs. 4–5) and offset
+smoothing (eqs. 6–7).
 
-Contract: pure functions on batched arrays (leading axis ``B``); SI units; no state.
+Contract: pure functions; the kernels take batched arrays (leading axis ``B``); SI units;
+no state.
 """
 
 from __future__ import annotations
@@ -8,7 +10,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["restricted_space", "smooth_offsets", "target_offsets"]
+__all__ = [
+    "block_offsets",
+    "restricted_space",
+    "smooth_offsets",
+    "target_offsets",
+    "v_offsets",
+]
 
 Array = NDArray[np.float64]
 
@@ -61,3 +69,35 @@ def smooth_offsets(previous: Array, target: Array, smoothing: Array) -> Array:
     """
     lam = smoothing[:, None, None]
     return (1.0 - lam) * previous + lam * target
+
+
+# -- offset generators (leader frame: forward, left, up; m) -------------------------------------
+def v_offsets(count: int, back: float, aside: float) -> list[tuple[float, float, float]]:
+    """A V: the apex at the leader, then pairs ``r·back`` behind and ``r·aside`` to each side.
+
+    UAV ``2r−1`` is on the left (``+aside``), UAV ``2r`` on the right, rank ``r = 1, 2, …``.
+    With ``back = aside = 15`` m and 5 UAVs this is the paper's ``O_V``. Returns ``count``
+    offsets, m.
+    """
+    out = [(0.0, 0.0, 0.0)]
+    for i in range(1, count):
+        rank = (i + 1) // 2
+        side = 1.0 if i % 2 else -1.0
+        out.append((0.0 - rank * back, side * rank * aside, 0.0))
+    return out[:count]
+
+
+def block_offsets(
+    count: int, columns: int, back: float, aside: float
+) -> list[tuple[float, float, float]]:
+    """Rows of ``columns`` UAVs, ``back`` apart along the route and ``aside`` across it.
+
+    Row ``r`` is ``r·back`` behind the leader and centred on the route; the last row holds the
+    remainder. ``columns = 1`` gives a single file. Returns ``count`` offsets, m.
+    """
+    out = []
+    for i in range(count):
+        row, col = divmod(i, columns)
+        in_row = min(columns, count - row * columns)
+        out.append((0.0 - row * back, (col - (in_row - 1) / 2) * aside, 0.0))
+    return out

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["clip_speed", "leader_frame", "offsets_to_world"]
+__all__ = ["clip_speed", "leader_frame", "min_pair_distance", "offsets_to_world"]
 
 Array = NDArray[np.float64]
 
@@ -55,3 +55,22 @@ def clip_speed(w: Array, v_min: Array, v_max: Array, d_f: Array) -> Array:
     scaled = w * (target / safe)[..., None]
     fallback = v_min[:, None, None] * d_f[:, None, :]
     return np.where(zero[..., None], fallback, scaled)
+
+
+def min_pair_distance(positions: Array, mask: NDArray[np.bool_] | None = None) -> Array:
+    """Smallest distance between two UAVs, ``min_{i<m} ‖p_i − p_m‖``, m.
+
+    ``positions``: m, ``(…, N, 3)``; ``mask`` ``(…, N)`` marks real UAVs (``None``: all).
+    Returns ``(…)``; ``NaN`` where fewer than two UAVs are real.
+    """
+    n = positions.shape[-2]
+    lead = positions.shape[:-2]
+    if n < 2:
+        return np.full(lead, np.nan)
+    iu = np.triu_indices(n, k=1)
+    diff = positions[..., iu[0], :] - positions[..., iu[1], :]
+    d = np.sqrt(np.einsum("...i,...i->...", diff, diff))
+    if mask is not None:
+        d = np.where(mask[..., iu[0]] & mask[..., iu[1]], d, np.inf)
+    out = d.min(axis=-1)
+    return np.where(np.isinf(out), np.nan, out)

@@ -13,13 +13,24 @@ __all__ = ["centre_error", "leader_speed"]
 Array = NDArray[np.float64]
 
 
-def centre_error(positions: Array, leader_pos: Array, offsets: Array) -> Array:
+def centre_error(
+    positions: Array, leader_pos: Array, offsets: Array, uav_mask: NDArray[np.bool_] | None = None
+) -> Array:
     """Formation-centre error ``e_c = ‖p_c − p_c^d‖`` (eq. 2).
 
-    ``p_c = mean_i p_i`` and ``p_c^d = p_l + mean_i o_i``. ``positions`` and world-frame
-    ``offsets``: m, shape ``(B, N, 3)``; ``leader_pos``: m, ``(B, 3)``. Returns m, ``(B,)``.
+    ``p_c = mean_i p_i`` and ``p_c^d = p_l + mean_i o_i``, means over the real UAVs.
+    ``positions`` and world-frame ``offsets``: m, shape ``(B, N, 3)``; ``leader_pos``: m,
+    ``(B, 3)``; ``uav_mask`` ``(B, N)`` marks real UAVs (``None``: all). Returns m, ``(B,)``.
     """
-    diff = positions.mean(axis=1) - (leader_pos + offsets.mean(axis=1))
+    if uav_mask is None:
+        count = np.full(positions.shape[:1], positions.shape[1], dtype=np.float64)
+        p_sum, o_sum = positions.sum(axis=1), offsets.sum(axis=1)
+    else:
+        count = uav_mask.sum(axis=1).astype(np.float64)
+        m = uav_mask[..., None]
+        p_sum = np.where(m, positions, 0.0).sum(axis=1)
+        o_sum = np.where(m, offsets, 0.0).sum(axis=1)
+    diff = p_sum / count[:, None] - (leader_pos + o_sum / count[:, None])
     return np.asarray(np.sqrt(np.einsum("bi,bi->b", diff, diff)))
 
 

@@ -1,8 +1,9 @@
 """Scenarios turned into the batched arrays the kernels read.
 
-Contract: :class:`BatchParams` holds every number of the model for ``B`` scenarios that share
-``N`` (UAV count) and ``K`` (last sample index); obstacle lists of different lengths are padded
-to ``M`` with radius-0 slots that the mask switches off. Nothing here computes physics.
+Contract: :class:`BatchParams` holds every number of the model for ``B`` scenarios. Members
+may differ in everything: UAV counts are padded to ``N`` (``uav_mask`` marks the real UAVs),
+obstacle lists to ``M`` with radius-0 slots (``mask``), and step counts ``K_b`` to
+``K = max K_b`` (``steps_each``). Nothing here computes physics.
 """
 
 from __future__ import annotations
@@ -26,12 +27,16 @@ class BatchParams:
     """Per-scenario model constants, each with the batch axis ``B`` first.
 
     Vectors: ``start``, ``d_f``, ``d_r``, ``d_u`` ``(B, 3)``; offsets ``v_shape``,
-    ``single_file`` ``(B, N, 3)`` m in the leader frame; obstacles ``centers`` ``(B, M, 3)`` m,
-    ``radii`` ``(B, M)`` m and ``mask`` ``(B, M)``; every scalar gain or distance ``(B,)``.
+    ``single_file`` ``(B, N, 3)`` m in the leader frame (padding UAVs: zero offsets);
+    ``uav_mask`` ``(B, N)``; obstacles ``centers`` ``(B, M, 3)`` m, ``radii`` ``(B, M)`` m and
+    ``mask`` ``(B, M)``; every scalar gain or distance ``(B,)``; ``steps`` is ``K = max K_b``
+    and ``steps_each`` ``(B,)`` the members' own ``K_b``.
     """
 
     dt: Array
     steps: int
+    steps_each: NDArray[np.int64]
+    uav_mask: NDArray[np.bool_]
     start: Array
     d_f: Array
     d_r: Array
@@ -70,13 +75,20 @@ class BatchParams:
 
     @classmethod
     def from_scenarios(cls, scenarios: Sequence[Scenario]) -> BatchParams:
-        """Stack ``scenarios`` (same ``formation.count`` and step count ``K``) into arrays."""
+        """Stack ``scenarios`` into padded, masked arrays (see the class docstring)."""
         if not scenarios:
             raise ValueError("`scenarios` must not be empty")
-        counts = {s.formation.count for s in scenarios}
-        steps = {s.steps for s in scenarios}
-        if len(counts) != 1 or len(steps) != 1:
-            raise ValueError("scenarios of one batch must share formation.count and step count")
+        b_count = len(scenarios)
+        n = max(s.formation.count for s in scenarios)
+        uav_mask = np.zeros((b_count, n), dtype=bool)
+        v_shape = np.zeros((b_count, n, 3))
+        single_file = np.zeros((b_count, n, 3))
+        for b, s in enumerate(scenarios):
+            c = s.formation.count
+            uav_mask[b, :c] = True
+            v_shape[b, :c] = s.formation.v_shape
+            single_file[b, :c] = s.formation.single_file
+        steps_each = np.array([s.steps for s in scenarios], dtype=np.int64)
 
         def col(get: object) -> Array:
             return np.array([get(s) for s in scenarios], dtype=np.float64)  # type: ignore[operator]
@@ -84,9 +96,9 @@ class BatchParams:
         heading = col(lambda s: s.leader.heading)
         d_f, d_r, d_u = leader_frame(heading)
         m = max((len(s.obstacles) for s in scenarios), default=0)
-        centers = np.zeros((len(scenarios), m, 3))
-        radii = np.zeros((len(scenarios), m))
-        mask = np.zeros((len(scenarios), m), dtype=bool)
+        centers = np.zeros((b_count, m, 3))
+        radii = np.zeros((b_count, m))
+        mask = np.zeros((b_count, m), dtype=bool)
         for b, s in enumerate(scenarios):
             for j, ob in enumerate(s.obstacles):
                 centers[b, j] = ob.center
@@ -94,7 +106,9 @@ class BatchParams:
                 mask[b, j] = True
         return cls(
             dt=col(lambda s: s.simulation.dt),
-            steps=steps.pop(),
+            steps=int(steps_each.max()),
+            steps_each=steps_each,
+            uav_mask=uav_mask,
             start=col(lambda s: s.leader.start),
             d_f=d_f,
             d_r=d_r,
@@ -103,8 +117,8 @@ class BatchParams:
             lambda_s=col(lambda s: s.leader.lambda_s),
             e_th=col(lambda s: s.leader.error_threshold),
             e_scale=col(lambda s: s.leader.error_scale),
-            v_shape=col(lambda s: s.formation.v_shape),
-            single_file=col(lambda s: s.formation.single_file),
+            v_shape=v_shape,
+            single_file=single_file,
             smoothing=col(lambda s: s.formation.smoothing),
             det_range=col(lambda s: s.detection.range),
             det_lateral=col(lambda s: s.detection.lateral),

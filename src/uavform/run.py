@@ -7,7 +7,8 @@ was recorded (float64 through Parquet is lossless).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +53,10 @@ class Run:
         leader_position, leader_velocity: ``p_l(k)`` m, ``v_l(k)`` m/s, ``(K+1, 3)``.
         mode: ``χ(k)``, True = single file, ``(K+1,)``.
         centre_error: ``e_c(k)``, m, ``(K+1,)``.
+        step: the sample index ``k`` of each recorded sample, ``(K+1,)`` (fewer when the run
+            recorded every m-th sample only; derived from ``t`` when not given).
+        summary: the measures computed on the fly from every sample, when the engine made
+            them (``None``: :meth:`metrics` computes them from the recorded arrays).
     """
 
     scenario: Scenario
@@ -64,6 +69,13 @@ class Run:
     leader_velocity: Array
     mode: NDArray[np.bool_]
     centre_error: Array
+    step: NDArray[np.int64] = field(default=None)  # type: ignore[arg-type]
+    summary: dict[str, Any] | None = None
+
+    def __post_init__(self) -> None:
+        if self.step is None:
+            k = np.rint(self.t / self.scenario.simulation.dt).astype(np.int64)
+            object.__setattr__(self, "step", k)
 
     @property
     def count(self) -> int:
@@ -77,6 +89,9 @@ class Run:
 
     def metrics(self) -> dict[str, Any]:
         """The measures of SPEC §3 (and more), as JSON-ready values; see :mod:`uavform.metrics`."""
+        if self.summary is not None:
+            copy: dict[str, Any] = json.loads(json.dumps(self.summary))  # the caller may edit it
+            return copy
         from uavform.metrics import compute_metrics
 
         return compute_metrics(self)
@@ -99,7 +114,7 @@ class Run:
             return np.repeat(a, n, axis=0)
 
         cols: dict[str, Any] = {
-            "step": rep(np.arange(n_t, dtype=np.int64)),
+            "step": rep(self.step.astype(np.int64)),
             "t": rep(self.t),
             "uav": np.tile(np.arange(n, dtype=np.int64), n_t),
         }
@@ -123,7 +138,9 @@ class Run:
         return pa.table({name: cols[name] for name in TRAJECTORY_COLUMNS})
 
     @classmethod
-    def from_table(cls, table: pa.Table, scenario: Scenario) -> Run:
+    def from_table(
+        cls, table: pa.Table, scenario: Scenario, summary: dict[str, Any] | None = None
+    ) -> Run:
         """Inverse of :meth:`to_table`. Raises :class:`RunFolderError` on a malformed table."""
         missing = [c for c in TRAJECTORY_COLUMNS if c not in table.column_names]
         if missing:
@@ -143,6 +160,7 @@ class Run:
 
         return cls(
             scenario=scenario,
+            step=np.ascontiguousarray(col["step"][::n], dtype=np.int64),
             t=np.ascontiguousarray(col["t"][::n], dtype=np.float64),
             position=vec("x y z"),
             velocity=vec("vx vy vz"),
@@ -152,6 +170,7 @@ class Run:
             leader_velocity=lead("lvx lvy lvz"),
             mode=col["mode"][::n].astype(bool),
             centre_error=np.ascontiguousarray(col["e_c"][::n], dtype=np.float64),
+            summary=summary,
         )
 
 
@@ -174,4 +193,9 @@ def load_run(folder: str | Path) -> Run:
         table = pq.read_table(traj)
     except (OSError, pa.ArrowException) as exc:
         raise RunFolderError(f"{traj}: cannot read: {exc}") from None
-    return Run.from_table(table, scenario)
+    metrics_file = folder / "metrics.json"
+    try:
+        summary = json.loads(metrics_file.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        summary = None  # metrics.json is derived: recompute it from the samples
+    return Run.from_table(table, scenario, summary)

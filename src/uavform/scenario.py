@@ -15,10 +15,20 @@ import tomllib
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from uavform.formation import block_offsets, v_offsets
 
 __all__ = [
     "Control",
@@ -92,35 +102,66 @@ class Leader(_Section):
 
 
 class Formation(_Section):
-    """Formation offsets in the leader frame ``(forward, left, up)``, m, and smoothing λ_f."""
+    """Formation offsets in the leader frame ``(forward, left, up)``, m, and smoothing λ_f.
+
+    ``v_shape`` (O_V) and ``single_file`` (O_L) may be given explicitly, one offset per UAV;
+    when left out they are generated for ``count`` UAVs: O_V as a V (``pattern = "v"``, the
+    paper's with the default spacing) or a block of ``columns`` (``pattern = "block"``), and
+    O_L as ``file_columns`` files ``file_spacing`` apart (1: a single file). Generated offsets
+    are not written to the resolved file, so changing ``count`` regenerates them.
+    """
 
     count: int = Field(5, ge=1, description="N, number of follower UAVs")
-    v_shape: tuple[Vec3, ...] = Field(
-        (
-            (0.0, 0.0, 0.0),
-            (-15.0, 15.0, 0.0),
-            (-15.0, -15.0, 0.0),
-            (-30.0, 30.0, 0.0),
-            (-30.0, -30.0, 0.0),
-        ),
-        description="O_V, m, leader frame",
+    pattern: Literal["v", "block"] = Field("v", description="generator of O_V when not given")
+    spacing: tuple[float, float] = Field(
+        (15.0, 15.0), description="(back, aside) between ranks / rows and columns, m"
     )
-    single_file: tuple[Vec3, ...] = Field(
-        (
-            (0.0, 0.0, 0.0),
-            (-15.0, 0.0, 0.0),
-            (-30.0, 0.0, 0.0),
-            (-45.0, 0.0, 0.0),
-            (-60.0, 0.0, 0.0),
-        ),
-        description="O_L, m, leader frame",
-    )
+    columns: int | None = Field(None, ge=1, description="block columns (default ⌈√N⌉)")
+    file_spacing: float = Field(15.0, gt=0, description="along-route spacing in O_L, m")
+    file_columns: int = Field(1, ge=1, description="columns of O_L (1: single file)")
+    # None only until validation has generated them: every validated Formation has both
+    v_shape: tuple[Vec3, ...] = Field(None, description="O_V, m, leader frame")  # type: ignore[arg-type]
+    single_file: tuple[Vec3, ...] = Field(None, description="O_L, m, leader frame")  # type: ignore[arg-type]
     smoothing: float = Field(0.1, gt=0, le=1, description="λ_f, in (0, 1]")
+    _generated: frozenset[str] = PrivateAttr(default=frozenset())
+
+    @field_validator("spacing")
+    @classmethod
+    def _positive(cls, spacing: tuple[float, float]) -> tuple[float, float]:
+        if min(spacing) <= 0:
+            raise ValueError(f"must be > 0 (got {list(spacing)})")
+        return spacing
 
     @field_validator("v_shape", "single_file", mode="after")
     @classmethod
     def _floats(cls, offsets: tuple[Vec3, ...]) -> tuple[Vec3, ...]:
+        if offsets is None:
+            return None
         return tuple((float(a), float(b), float(c)) for a, b, c in offsets)
+
+    @model_validator(mode="after")
+    def _generate(self) -> Formation:
+        back, aside = self.spacing
+        generated: set[str] = set()
+        if self.v_shape is None:
+            if self.pattern == "v":
+                v = v_offsets(self.count, back, aside)
+            else:
+                cols = self.columns or math.ceil(math.sqrt(self.count))
+                v = block_offsets(self.count, cols, back, aside)
+            object.__setattr__(self, "v_shape", tuple(v))
+            generated.add("v_shape")
+        if self.single_file is None:
+            f = block_offsets(self.count, self.file_columns, self.file_spacing, aside)
+            object.__setattr__(self, "single_file", tuple(f))
+            generated.add("single_file")
+        self._generated = frozenset(generated)
+        return self
+
+    @property
+    def generated(self) -> frozenset[str]:
+        """Which of ``v_shape``, ``single_file`` were generated rather than given."""
+        return self._generated
 
 
 class Detection(_Section):
@@ -281,6 +322,8 @@ class Scenario(_Section):
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as plain TOML-ready data (every default written out)."""
         data: dict[str, Any] = _to_lists(self.model_dump(mode="python", exclude_none=True))
+        for key in self.formation.generated:  # regenerated on load, so count can change
+            del data["formation"][key]
         return data
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
