@@ -196,3 +196,19 @@ def test_help_explains_each_command(capsys: pytest.CaptureFixture[str]) -> None:
     out = capsys.readouterr().out
     for option in ("--out", "--set", "--no-figures"):
         assert option in out
+
+
+def test_thinned_and_metrics_only_runs() -> None:
+    assert main(["run", "narrow-passage", "--out", "full", "--no-figures", *SHORT]) == 0
+    assert main(["run", "narrow-passage", "--out", "thin", "--record-every", "7", *SHORT]) == 0
+    assert main(["run", "narrow-passage", "--out", "none", "--metrics-only", *SHORT]) == 0
+    full, thin, none = (json.loads(Path(f"{d}/metrics.json").read_text())
+                        for d in ("full", "thin", "none"))  # fmt: skip
+    assert full == thin == none
+    assert load_run("thin").step.tolist() == [*range(0, 201, 7), 200]
+    assert len(list(Path("thin/figures").glob("*.png"))) == len(FIGURES)
+    assert load_run("none").position.shape[0] == 0
+    assert not Path("none/figures").exists()
+    assert "metrics only" in Path("none/report.md").read_text()
+    assert main(["report", "none"]) == 0
+    assert main(["run", "open-field", "--record-every", "0"]) == 2

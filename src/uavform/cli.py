@@ -124,7 +124,37 @@ def app() -> None:
 )
 @click.option("--set", "sets", multiple=True, metavar="SECTION.KEY=VALUE", help=_SET_HELP)
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures (faster).")
-def run(scenario: str, out: Path | None, sets: tuple[str, ...], no_figures: bool) -> None:
+@click.option(
+    "--record-every",
+    type=click.IntRange(min=1),
+    default=1,
+    show_default=True,
+    metavar="M",
+    help="Record every M-th sample (and the last) in trajectory.parquet; metrics still use "
+    "every sample. For large swarms.",
+)
+@click.option(
+    "--metrics-only",
+    is_flag=True,
+    help="Record no trajectory (an empty trajectory.parquet, no figures); metrics.json and "
+    "report.md still come from every sample.",
+)
+@click.option(
+    "--backend",
+    type=click.Choice(["auto", "numpy", "numba"]),
+    default="auto",
+    show_default=True,
+    help="Compute engine: numba (compiled) when installed, else numpy (the reference).",
+)
+def run(
+    scenario: str,
+    out: Path | None,
+    sets: tuple[str, ...],
+    no_figures: bool,
+    record_every: int,
+    metrics_only: bool,
+    backend: str,
+) -> None:
     """Simulate SCENARIO (a built-in name or a TOML path; default: paper) and write its run
     folder: scenario.toml, trajectory.parquet, metrics.json, report.md, figures/."""
     sc = _load(scenario, sets)
@@ -134,9 +164,15 @@ def run(scenario: str, out: Path | None, sets: tuple[str, ...], no_figures: bool
     except RunFolderError as exc:
         raise _InputError([f"error: --out: {exc}"]) from None
     with _progress(f"simulating {sc.name}") as bar:
-        result = simulate(sc, progress=bar)
+        result = simulate(
+            sc,
+            progress=bar,
+            record_every=record_every,
+            metrics_only=metrics_only,
+            backend=backend,  # type: ignore[arg-type]
+        )
     with _progress("writing run folder and figures") as bar:
-        write_run_folder(result, folder, figures=not no_figures, progress=bar)
+        write_run_folder(result, folder, figures=not (no_figures or metrics_only), progress=bar)
     metrics = result.metrics()
     table = Table(title=f"{sc.name}: {sc.steps + 1} samples × {sc.formation.count} UAVs")
     table.add_column("measure")
@@ -176,7 +212,7 @@ def report(run_dir: Path, no_figures: bool) -> None:
     """Draw the figures and report.md of RUN_DIR again, from its saved trajectory."""
     try:
         with _progress("drawing figures") as bar:
-            rewrite_outputs(run_dir, figures=not no_figures, progress=bar)
+            redrawn = rewrite_outputs(run_dir, figures=not no_figures, progress=bar)
     except RunFolderError as exc:
         raise _InputError(
             [
@@ -184,7 +220,8 @@ def report(run_dir: Path, no_figures: bool) -> None:
                 for line in str(exc).splitlines()
             ]
         ) from None
-    click.echo(f"rewrote {run_dir}/report.md" + ("" if no_figures else " and figures/"))
+    drew = not no_figures and len(redrawn.t) > 0
+    click.echo(f"rewrote {run_dir}/report.md" + (" and figures/" if drew else ""))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -60,6 +60,7 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
 
 def _write_derived(run: Run, folder: Path, figures: bool, progress: Progress | None) -> None:
     """metrics.json, report.md and figures/: everything computed from the recorded run."""
+    figures = figures and len(run.t) > 0  # a metrics-only run has no samples to draw
     metrics = run.metrics()
     _write_json(folder / "metrics.json", metrics)
     (folder / "report.md").write_text(
@@ -109,6 +110,7 @@ def rewrite_outputs(path: Path, *, figures: bool = True, progress: Progress | No
     once all of them are written. Raises :class:`RunFolderError` when ``path`` is no run.
     """
     run = load_run(path)
+    figures = figures and len(run.t) > 0
     tmp = Path(tempfile.mkdtemp(prefix=".report-", dir=path))
     try:
         _write_derived(run, tmp, figures, progress)

@@ -117,7 +117,21 @@ def _overview(run: Run, metrics: Mapping[str, Any]) -> str:
         f"({start}) m along heading ({heading}) at a reference speed of {lead.speed_ref:g} m/s, "
         f"{obstacles}, for {sim.duration:g} s in {sc.steps} steps of Δt = {sim.dt:g} s "
         f"(seed {sim.seed}). The formation switched to single file "
-        f"{len(windows)} time{'s' if len(windows) != 1 else ''}."
+        f"{len(windows)} time{'s' if len(windows) != 1 else ''}. {_recorded(run)}"
+    )
+
+
+def _recorded(run: Run) -> str:
+    """How much of the run the trajectory holds (the measures always use every sample)."""
+    total = run.scenario.steps + 1
+    kept = len(run.t)
+    if kept == total:
+        return "Every sample is recorded in `trajectory.parquet`."
+    if kept == 0:
+        return "No trajectory was recorded (metrics only); the measures use every sample."
+    return (
+        f"`trajectory.parquet` holds {kept} of the {total} samples: the measures come from "
+        "every sample, the figures from the recorded ones."
     )
 
 

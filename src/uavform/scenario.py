@@ -17,6 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+import numpy as np
 import tomli_w
 from pydantic import (
     BaseModel,
@@ -264,13 +265,13 @@ def _cross_field_problems(
         for i, o in enumerate(offsets):
             j = first.setdefault(o, i)
             check(j == i, f"formation.{key}", f"offsets {j} and {i} must differ", list(o))
-    if lead is not None and len(form.v_shape) == form.count:
-        starts = _start_positions(lead, form)
+    if lead is not None and obstacles and len(form.v_shape) == form.count:
+        starts = np.asarray(_start_positions(lead, form))
         for j, ob in obstacles:
-            for i, p in enumerate(starts):
-                surface = math.dist(p, ob.center) - ob.radius
-                check(surface > 0.0, f"obstacles.{j}", f"UAV {i} must not start inside",
-                      f"surface distance {surface:.3g} m", "leader.start", "leader.heading",
+            surface = np.linalg.norm(starts - np.asarray(ob.center), axis=1) - ob.radius
+            for i in np.flatnonzero(surface <= 0.0)[:3]:  # a few suffice to locate the clash
+                check(False, f"obstacles.{j}", f"UAV {i} must not start inside",
+                      f"surface distance {surface[i]:.3g} m", "leader.start", "leader.heading",
                       "formation.v_shape")  # fmt: skip
     return problems
 
