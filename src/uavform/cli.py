@@ -30,6 +30,7 @@ from uavform.scenario import (
     load_scenario,
     parse_override,
 )
+from uavform.sweep.commands import sweep, sweep_report
 
 __all__ = ["app", "main"]
 
@@ -224,12 +225,16 @@ def report(run_dir: Path, no_figures: bool) -> None:
     click.echo(f"rewrote {run_dir}/report.md" + (" and figures/" if drew else ""))
 
 
+app.add_command(sweep)  # the sweep commands live in their package, uavform.sweep.commands
+app.add_command(sweep_report)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
     args = list(sys.argv[1:] if argv is None else argv)
     try:
         app.main(args, prog_name="uavform", standalone_mode=False)
-    except _InputError as exc:
+    except (_InputError, ScenarioError) as exc:
         for line in exc.lines:
             print(line, file=sys.stderr)
         return 2

@@ -1,0 +1,324 @@
+"""Where a sweep's batches run: this process, local worker processes, or a Dask cluster.
+
+Contract: every engine runs the same function on the same batches —
+:func:`simulate_members`, which simulates a batch's scenarios (given as resolved TOML, so what
+runs is exactly what the database stores) with ``simulate_batch(..., metrics_only=True)`` and,
+when the batch raises, retries its members one by one so that one bad run is ``failed`` and the
+rest are ``done``. :meth:`Engine.run` yields ``(batch, outcomes)`` as batches finish, keeping
+a bounded number in flight; a batch lost with its worker (a crash, a killed process) is split
+and retried, each member up to :data:`MAX_ATTEMPTS` times. Engines never touch the database.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import importlib
+import multiprocessing
+import os
+import sys
+import threading
+import time
+import tomllib
+import traceback
+from abc import ABC, abstractmethod
+from collections import deque
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+from uavform.engine import simulate_batch
+from uavform.scenario import Scenario
+from uavform.sweep.store import Outcome
+
+__all__ = [
+    "MAX_ATTEMPTS",
+    "Batch",
+    "DaskEngine",
+    "Engine",
+    "InlineEngine",
+    "LocalEngine",
+    "simulate_members",
+]
+
+#: Tries of a single run whose worker was lost before it is recorded as ``failed``.
+MAX_ATTEMPTS = 3
+
+#: Characters of a traceback kept in the ``error`` column.
+_ERROR_CHARS = 4000
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Runs simulated together: ids and resolved scenario TOML, in run order."""
+
+    index: int
+    run_ids: tuple[str, ...]
+    tomls: tuple[str, ...]
+    attempt: int = 1
+
+
+def _error(exc: BaseException) -> str:
+    text = "".join(traceback.format_exception(exc)).strip()
+    return text if len(text) <= _ERROR_CHARS else "…" + text[-_ERROR_CHARS:]
+
+
+def _simulate(run_ids: Sequence[str], scenarios: Sequence[Scenario], backend: str) -> list[Outcome]:
+    t0 = time.perf_counter()
+    runs = simulate_batch(scenarios, metrics_only=True, backend=backend)  # type: ignore[arg-type]
+    wall = (time.perf_counter() - t0) / len(runs)
+    return [Outcome(i, "done", r.metrics(), None, wall) for i, r in zip(run_ids, runs, strict=True)]
+
+
+def _one_thread() -> None:
+    """Parallelism is across workers: keep each worker's compiled kernels on one thread (which
+    also makes results independent of the worker's core count)."""
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # read when numba is first imported
+    numba = sys.modules.get("numba")
+    if numba is not None:
+        numba.set_num_threads(1)
+
+
+def simulate_members(
+    run_ids: Sequence[str],
+    tomls: Sequence[str],
+    backend: str = "auto",
+    single_thread: bool = True,
+) -> list[Outcome]:
+    """Simulate one batch and return one :class:`~uavform.sweep.store.Outcome` per member.
+
+    Runs in a worker (``single_thread``: limit the compiled kernels to one thread). A member
+    whose TOML does not load, or whose simulation raises when run alone, is ``failed`` with
+    the traceback; the others are ``done``.
+    """
+    if single_thread:
+        _one_thread()
+    outcomes: dict[str, Outcome] = {}
+    ids, scenarios = [], []
+    for run_id, text in zip(run_ids, tomls, strict=True):
+        try:
+            scenarios.append(Scenario.model_validate(tomllib.loads(text)))
+            ids.append(run_id)
+        except Exception as exc:
+            outcomes[run_id] = Outcome(run_id, "failed", None, _error(exc), 0.0)
+    if ids:
+        try:
+            outcomes.update((o.run_id, o) for o in _simulate(ids, scenarios, backend))
+        except Exception as batch_exc:
+            if len(ids) == 1:
+                outcomes[ids[0]] = Outcome(ids[0], "failed", None, _error(batch_exc), 0.0)
+            else:  # find the bad member(s): run each alone
+                for run_id, sc in zip(ids, scenarios, strict=True):
+                    try:
+                        outcomes[run_id] = _simulate([run_id], [sc], backend)[0]
+                    except Exception as exc:
+                        outcomes[run_id] = Outcome(run_id, "failed", None, _error(exc), 0.0)
+    return [outcomes[i] for i in run_ids]
+
+
+class Engine(ABC):
+    """Submits batches and yields them as they finish; subclasses say where they run."""
+
+    name = "engine"
+    #: Worker processes (or threads of a cluster) the batches are spread over.
+    workers = 1
+    #: Batches kept in flight (a few per worker, so no worker waits for the next).
+    slots = 1
+
+    @abstractmethod
+    def _submit(self, batch: Batch, backend: str) -> Any: ...
+
+    @abstractmethod
+    def _wait(self, futures: list[Any]) -> set[Any]:
+        """Block until at least one of ``futures`` is finished; return the finished ones."""
+
+    def _result(self, future: Any) -> list[Outcome]:
+        return list(future.result())
+
+    def _lost(self, exc: BaseException) -> None:  # noqa: B027 - optional hook
+        """Called when a batch was lost to ``exc`` (not a run failing): repair the engine."""
+
+    def _cancel(self, futures: list[Any]) -> None:
+        for f in futures:
+            f.cancel()
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release workers and connections."""
+
+    def __enter__(self) -> Engine:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def run(self, batches: Iterable[Batch], backend: str) -> Iterator[tuple[Batch, list[Outcome]]]:
+        """Yield ``(batch, outcomes)`` as batches finish, in any order."""
+        source = iter(batches)
+        retry: deque[Batch] = deque()
+        inflight: dict[Any, Batch] = {}
+        exhausted = False
+
+        def fill() -> None:
+            nonlocal exhausted
+            while len(inflight) < self.slots:
+                if retry:
+                    batch = retry.popleft()
+                elif not exhausted:
+                    nxt = next(source, None)
+                    if nxt is None:
+                        exhausted = True
+                        return
+                    batch = nxt
+                else:
+                    return
+                inflight[self._submit(batch, backend)] = batch
+
+        try:
+            fill()
+            while inflight:
+                for future in self._wait(list(inflight)):
+                    batch = inflight.pop(future)
+                    try:
+                        outcomes = self._result(future)
+                    except Exception as exc:  # the worker, not the run, failed
+                        self._lost(exc)
+                        if len(batch.run_ids) > 1:
+                            retry.extend(
+                                Batch(batch.index, (i,), (t,), batch.attempt + 1)
+                                for i, t in zip(batch.run_ids, batch.tomls, strict=True)
+                            )
+                        elif batch.attempt < MAX_ATTEMPTS:
+                            retry.append(replace(batch, attempt=batch.attempt + 1))
+                        else:
+                            lost = f"lost with its worker {batch.attempt} times: {_error(exc)}"
+                            yield batch, [Outcome(batch.run_ids[0], "failed", None, lost, 0.0)]
+                        continue
+                    yield batch, outcomes
+                fill()
+        finally:
+            self._cancel(list(inflight))
+
+
+class InlineEngine(Engine):
+    """Runs each batch in this process, one at a time (debugging, profiling, tests)."""
+
+    name = "inline"
+
+    def _submit(self, batch: Batch, backend: str) -> Any:
+        future: cf.Future[list[Outcome]] = cf.Future()
+        try:
+            outcomes = simulate_members(batch.run_ids, batch.tomls, backend, single_thread=False)
+            future.set_result(outcomes)
+        except Exception as exc:
+            future.set_exception(exc)
+        return future
+
+    def _wait(self, futures: list[Any]) -> set[Any]:
+        return set(futures)
+
+
+def _watch_parent(pid: int) -> None:
+    """Worker initialiser: exit when the sweep process is gone (e.g. killed with -9), so no
+    orphan keeps computing results nobody will write."""
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:
+                pass
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="uavform-parent-watch", daemon=True).start()
+
+
+class LocalEngine(Engine):
+    """``workers`` processes on this machine (:class:`concurrent.futures.ProcessPoolExecutor`).
+
+    Workers start from a fork server that has already imported uavform (no threads are forked,
+    start-up is fast); where there is none they are spawned.
+    """
+
+    name = "local"
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+        self.slots = 2 * workers
+        methods = multiprocessing.get_all_start_methods()
+        self.context = multiprocessing.get_context(
+            "forkserver" if "forkserver" in methods else "spawn"
+        )
+        if "forkserver" in methods:
+            self.context.set_forkserver_preload(["uavform.sweep.engines"])
+        self.pool = self._new_pool()
+
+    def _new_pool(self) -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(
+            max_workers=self.workers,
+            mp_context=self.context,
+            initializer=_watch_parent,
+            initargs=(os.getpid(),),
+        )
+
+    def _submit(self, batch: Batch, backend: str) -> Any:
+        try:
+            return self.pool.submit(simulate_members, batch.run_ids, batch.tomls, backend)
+        except cf.BrokenExecutor:
+            self._lost(cf.BrokenExecutor())
+            return self.pool.submit(simulate_members, batch.run_ids, batch.tomls, backend)
+
+    def _wait(self, futures: list[Any]) -> set[Any]:
+        return set(cf.wait(futures, return_when=cf.FIRST_COMPLETED).done)
+
+    def _lost(self, exc: BaseException) -> None:
+        # every batch in flight on a broken pool reports it: replace the pool once
+        if isinstance(exc, cf.BrokenExecutor) and getattr(self.pool, "_broken", True):
+            broken = self.pool
+            self.pool = self._new_pool()
+            broken.shutdown(wait=False, cancel_futures=True)
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskEngine(Engine):
+    """The batches as tasks of a ``dask.distributed`` scheduler at ``address``, or of a
+    :class:`~distributed.LocalCluster` of ``workers`` single-threaded processes started on
+    loopback when ``address`` is ``None``."""
+
+    name = "dask"
+
+    def __init__(self, address: str | None, workers: int) -> None:
+        distributed: Any = importlib.import_module("distributed")  # untyped; imported on use
+
+        self._wait_any = distributed.wait
+        self.cluster: Any = None
+        if address is None:
+            self.cluster = distributed.LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+            )
+            self.client: Any = distributed.Client(self.cluster)
+        else:
+            self.client = distributed.Client(address, timeout=10)
+        self.address = str(self.client.scheduler.address)
+        self.workers = sum(self.client.nthreads().values()) or workers
+        self.slots = 2 * self.workers
+
+    def _submit(self, batch: Batch, backend: str) -> Any:
+        return self.client.submit(simulate_members, batch.run_ids, batch.tomls, backend, pure=False)
+
+    def _wait(self, futures: list[Any]) -> set[Any]:
+        return set(self._wait_any(futures, return_when="FIRST_COMPLETED").done)
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()

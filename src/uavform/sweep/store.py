@@ -1,0 +1,294 @@
+"""The results database of a sweep: SQLite in WAL mode, written by the submitting process only.
+
+Contract: one file holds one sweep. Table ``sweep`` (one row) describes it — the sweep file's
+text, seed, run count, fingerprint of its run ids, creation time, uavform version; table
+``runs`` holds one row per run — ``run_id`` (primary key), ``status`` (``done`` / ``failed``),
+the grid point, sample and drawn parameters, every metric of
+:data:`~uavform.metrics.METRIC_DESCRIPTIONS` in its own column (list-valued ones as JSON
+text), ``error``, ``wall_time_s`` and the resolved scenario TOML; table ``sessions`` logs each
+invocation (engine, workers, runs, rate). Each finished batch is committed in one transaction
+with ``synchronous = FULL``, so a kill at any moment loses only runs not yet committed and
+never leaves a half-written row.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+import sys
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import closing, contextmanager
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from uavform.metrics import METRIC_DESCRIPTIONS
+
+__all__ = [
+    "LIST_METRICS",
+    "METRIC_COLUMNS",
+    "Outcome",
+    "StoreError",
+    "SweepStore",
+    "read_runs",
+    "read_sweep",
+]
+
+#: Metric columns of ``runs``, in the order of :data:`METRIC_DESCRIPTIONS`.
+METRIC_COLUMNS: tuple[str, ...] = tuple(METRIC_DESCRIPTIONS)
+
+#: Metrics whose values are lists; stored as JSON text.
+LIST_METRICS = frozenset({"single_file_windows"})
+
+_SCHEMA_VERSION = 1
+
+
+class StoreError(ValueError):
+    """A database that is not a uavform sweep, or holds another sweep."""
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one run gave: ``status`` ``done`` (with ``metrics``) or ``failed`` (with
+    ``error``); ``wall_time_s`` s of simulation (a batch's time shared by its members)."""
+
+    run_id: str
+    status: str
+    metrics: dict[str, Any] | None
+    error: str | None
+    wall_time_s: float
+
+
+def _metric_type(key: str) -> str:
+    if key in LIST_METRICS:
+        return "TEXT"
+    return "INTEGER" if METRIC_DESCRIPTIONS[key][1] == "count" else "REAL"
+
+
+def _q(name: str) -> str:
+    return '"' + name.replace('"', '""') + '"'
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _connect(path: Path) -> sqlite3.Connection:
+    conn = sqlite3.connect(path, timeout=30.0)
+    conn.execute("PRAGMA journal_mode = WAL")
+    conn.execute("PRAGMA synchronous = FULL")
+    return conn
+
+
+def _is_sweep_db(conn: sqlite3.Connection) -> bool:
+    names = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    return {"sweep", "runs"} <= names
+
+
+class SweepStore:
+    """The open results database of one sweep (use as a context manager)."""
+
+    def __init__(self, path: str | Path, conn: sqlite3.Connection) -> None:
+        self.path = Path(path)
+        self.conn = conn
+
+    # -- opening --------------------------------------------------------------------------------
+    @classmethod
+    def open(
+        cls, path: str | Path, sweep: Mapping[str, Any], *, must_exist: bool = False
+    ) -> SweepStore:
+        """Open (or create) the database at ``path`` for the sweep described by ``sweep``
+        (keys ``name``, ``file``, ``file_text``, ``seed``, ``runs``, ``fingerprint``,
+        ``version``). Raises :class:`StoreError` when the file holds something else."""
+        path = Path(path)
+        if must_exist and not path.is_file():
+            raise StoreError(f"{path}: no such database to resume")
+        if path.exists() and not path.is_file():
+            raise StoreError(f"{path}: is not a file")
+        try:
+            conn = _connect(path)
+            fresh = not _is_sweep_db(conn)
+            if fresh and conn.execute("SELECT count(*) FROM sqlite_master").fetchone()[0]:
+                conn.close()
+                raise StoreError(f"{path}: is an SQLite database but not a uavform sweep")
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(f"{path}: is not a uavform sweep database ({exc})") from None
+        store = cls(path, conn)
+        if fresh:
+            store._create(sweep)
+        else:
+            store._check(sweep)
+        return store
+
+    def _create(self, sweep: Mapping[str, Any]) -> None:
+        metric_cols = ", ".join(f"{_q(k)} {_metric_type(k)}" for k in METRIC_COLUMNS)
+        statements = [
+            """CREATE TABLE sweep (
+                 id INTEGER PRIMARY KEY CHECK (id = 1),
+                 schema INTEGER NOT NULL, name TEXT NOT NULL, file TEXT NOT NULL,
+                 file_text TEXT NOT NULL, seed INTEGER NOT NULL, runs INTEGER NOT NULL,
+                 fingerprint TEXT NOT NULL, created TEXT NOT NULL, version TEXT NOT NULL,
+                 python TEXT NOT NULL, grid TEXT NOT NULL)""",
+            f"""CREATE TABLE runs (
+                 run_id TEXT PRIMARY KEY,
+                 run_index INTEGER NOT NULL, grid_point INTEGER NOT NULL,
+                 sample INTEGER NOT NULL, params TEXT NOT NULL,
+                 status TEXT NOT NULL CHECK (status IN ('done', 'failed')),
+                 {metric_cols},
+                 error TEXT, wall_time_s REAL, finished TEXT NOT NULL, scenario TEXT NOT NULL)""",
+            "CREATE INDEX runs_by_point ON runs (grid_point, status)",
+            """CREATE TABLE sessions (
+                 id INTEGER PRIMARY KEY, started TEXT NOT NULL, finished TEXT,
+                 engine TEXT NOT NULL, workers INTEGER, batch_size INTEGER NOT NULL,
+                 backend TEXT NOT NULL, done INTEGER NOT NULL DEFAULT 0,
+                 failed INTEGER NOT NULL DEFAULT 0, wall_time_s REAL, runs_per_s REAL)""",
+        ]
+        conn = self.conn
+        conn.execute("BEGIN IMMEDIATE")  # the schema and the sweep row appear together or not
+        try:
+            for statement in statements:
+                conn.execute(statement)
+            conn.execute(
+                "INSERT INTO sweep VALUES (1, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    _SCHEMA_VERSION, sweep["name"], sweep["file"], sweep["file_text"],
+                    sweep["seed"], sweep["runs"], sweep["fingerprint"], _now(),
+                    sweep["version"], sys.version.split()[0], json.dumps(sweep["grid"]),
+                ),
+            )  # fmt: skip
+        except BaseException:
+            conn.rollback()
+            raise
+        conn.commit()
+
+    def _check(self, sweep: Mapping[str, Any]) -> None:
+        row = self.conn.execute("SELECT fingerprint, name, created FROM sweep").fetchone()
+        if row is None or row[0] != sweep["fingerprint"]:
+            what = f"sweep {row[1]!r} created {row[2]}" if row else "no sweep"
+            raise StoreError(
+                f"{self.path}: holds another sweep ({what}); its runs differ from this file's "
+                "(choose another --db, or delete the file to start over)"
+            )
+        have = {r[1] for r in self.conn.execute("PRAGMA table_info(runs)")}
+        with self.conn:  # metrics added to uavform since the database was made
+            for key in METRIC_COLUMNS:
+                if key not in have:
+                    self.conn.execute(f"ALTER TABLE runs ADD COLUMN {_q(key)} {_metric_type(key)}")
+
+    # -- use ------------------------------------------------------------------------------------
+    def __enter__(self) -> SweepStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Fold the WAL back into the main file (so it can be copied alone) and close."""
+        try:
+            self.conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        finally:
+            self.conn.close()
+
+    def done_ids(self) -> set[str]:
+        """Run ids already ``done`` (skipped on resume)."""
+        return {r[0] for r in self.conn.execute("SELECT run_id FROM runs WHERE status = 'done'")}
+
+    def counts(self) -> dict[str, int]:
+        """Rows by status."""
+        rows = self.conn.execute("SELECT status, count(*) FROM runs GROUP BY status")
+        return {str(s): int(n) for s, n in rows}
+
+    def record(self, outcomes: Iterable[tuple[Outcome, Mapping[str, Any]]]) -> None:
+        """Write ``(outcome, run)`` pairs in one transaction; ``run`` has the keys
+        ``run_index``, ``grid_point``, ``sample``, ``params``, ``scenario`` (TOML)."""
+        cols = ["run_id", "run_index", "grid_point", "sample", "params", "status",
+                *METRIC_COLUMNS, "error", "wall_time_s", "finished", "scenario"]  # fmt: skip
+        sql = (
+            f"INSERT INTO runs ({', '.join(map(_q, cols))}) VALUES ({', '.join('?' * len(cols))})"
+            " ON CONFLICT (run_id) DO UPDATE SET "
+            + ", ".join(f"{_q(c)} = excluded.{_q(c)}" for c in cols[1:])
+        )
+        now = _now()
+        rows = []
+        for out, run in outcomes:
+            metrics = out.metrics or {}
+            rows.append(
+                (
+                    out.run_id, run["run_index"], run["grid_point"], run["sample"],
+                    json.dumps(run["params"]), out.status,
+                    *(_cell(k, metrics.get(k)) for k in METRIC_COLUMNS),
+                    out.error, out.wall_time_s, now, run["scenario"],
+                )
+            )  # fmt: skip
+        with self.conn:
+            self.conn.executemany(sql, rows)
+
+    def start_session(self, engine: str, workers: int | None, batch_size: int, backend: str) -> int:
+        """Log the start of an invocation; returns its id."""
+        with self.conn:
+            cur = self.conn.execute(
+                "INSERT INTO sessions (started, engine, workers, batch_size, backend) "
+                "VALUES (?, ?, ?, ?, ?)",
+                (_now(), engine, workers, batch_size, backend),
+            )
+        return int(cur.lastrowid or 0)
+
+    def finish_session(self, session: int, done: int, failed: int, wall_time_s: float) -> None:
+        """Log the end of an invocation and its rate (runs per second of wall time)."""
+        rate = (done + failed) / wall_time_s if wall_time_s > 0 else None
+        with self.conn:
+            self.conn.execute(
+                "UPDATE sessions SET finished = ?, done = ?, failed = ?, wall_time_s = ?, "
+                "runs_per_s = ? WHERE id = ?",
+                (_now(), done, failed, wall_time_s, rate, session),
+            )
+
+
+def _cell(key: str, value: Any) -> Any:
+    if key in LIST_METRICS or isinstance(value, list | dict):
+        return None if value is None else json.dumps(value)
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    return value
+
+
+@contextmanager
+def _reader(path: str | Path) -> Iterator[sqlite3.Connection]:
+    path = Path(path)
+    if not path.is_file():
+        raise StoreError(f"{path}: no such database")
+    try:
+        with closing(sqlite3.connect(path, timeout=30.0)) as conn:
+            if not _is_sweep_db(conn):
+                raise StoreError(f"{path}: is not a uavform sweep database")
+            yield conn
+    except sqlite3.DatabaseError as exc:
+        raise StoreError(f"{path}: is not a uavform sweep database ({exc})") from None
+
+
+def read_sweep(path: str | Path) -> dict[str, Any]:
+    """The ``sweep`` row of the database at ``path``, and its ``sessions`` as a list."""
+    with _reader(path) as conn:
+        conn.row_factory = sqlite3.Row
+        row = conn.execute("SELECT * FROM sweep").fetchone()
+        if row is None:
+            raise StoreError(f"{path}: has no sweep row")
+        out = dict(row)
+        out["grid"] = json.loads(out["grid"])
+        out["sessions"] = [dict(r) for r in conn.execute("SELECT * FROM sessions ORDER BY id")]
+        return out
+
+
+def read_runs(path: str | Path, columns: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """Every row of ``runs`` in run order, JSON columns decoded (``params``, list metrics)."""
+    with _reader(path) as conn:
+        conn.row_factory = sqlite3.Row
+        what = "*" if columns is None else ", ".join(map(_q, columns))
+        rows = [dict(r) for r in conn.execute(f"SELECT {what} FROM runs ORDER BY run_index")]
+    for row in rows:
+        for key in ("params", *LIST_METRICS):
+            if isinstance(row.get(key), str):
+                row[key] = json.loads(row[key])
+    return rows
