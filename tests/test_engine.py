@@ -310,7 +310,11 @@ def test_open_field_never_leaves_v_shape() -> None:
 def test_narrow_passage_flag_is_the_hand_derived_window() -> None:
     """Pair at x = 150 m, |y| = 45 m, ρ = 30 m; R_det = 75, W_det = 40 (|q| − ρ = 15 ≤ 40):
     χ = 1 exactly while the leader's x is in [75, 150)."""
-    run = uavform.simulate(uavform.load_scenario("narrow-passage"))
+    pair = [{"center": [150.0, y, 20.0], "radius": 30.0} for y in (45.0, -45.0)]
+    sc = uavform.load_scenario(
+        "open-field", {"obstacles": pair, "detection.range": 75.0, "detection.lateral": 40.0}
+    )
+    run = uavform.simulate(sc)
     x = run.leader_position[:, 0]
     np.testing.assert_array_equal(run.mode, (x >= 75.0) & (x < 150.0))
     assert run.mode.any() and not run.mode[-1]

@@ -118,8 +118,23 @@ def test_save_figures_writes_every_png(runs: dict[str, Run], name: str, tmp_path
     assert calls == [(i, len(SPEC_STEMS)) for i in range(1, len(SPEC_STEMS) + 1)]
 
 
+#: The first-guess layout of the paper study (a passage, then separated obstacles), fixed here
+#: so that the snapshot rules are tested on a known geometry whatever calibration chooses.
+TWO_REGIONS = {
+    "obstacles": [
+        {"center": [150.0, 45.0, 20.0], "radius": 30.0},
+        {"center": [150.0, -45.0, 20.0], "radius": 30.0},
+        {"center": [300.0, -22.0, 20.0], "radius": 8.0},
+        {"center": [325.0, 22.0, 20.0], "radius": 8.0},
+        {"center": [420.0, 10.0, 20.0], "radius": 6.0},
+    ],
+    "detection.range": 75.0,
+    "detection.lateral": 40.0,
+}
+
+
 def test_snapshots_pick_before_within_after_each_region() -> None:
-    run = uavform.simulate(uavform.load_scenario("paper"))
+    run = uavform.simulate(uavform.load_scenario("open-field", TWO_REGIONS))
     assert obstacle_regions(run) == [(120.0, 180.0), (292.0, 426.0)]
     snaps = snapshot_times(run)
     assert [(s.region, s.phase) for s in snaps] == [
@@ -165,7 +180,7 @@ def test_importing_plots_leaves_pyplot_alone() -> None:
 
 # -- report -----------------------------------------------------------------------------------
 def test_report_without_reference_has_no_comparison(runs: dict[str, Run]) -> None:
-    run = runs["paper"]
+    run = uavform.simulate(uavform.load_scenario("narrow-passage", SHORT))
     assert run.scenario.reference is None
     text = render_report(run, run.metrics())
     assert text.startswith(f"# uavform run: {run.scenario.name}\n")

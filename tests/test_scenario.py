@@ -55,14 +55,19 @@ def test_defaults_are_the_spec_values() -> None:
     assert sc.steps == 3200
 
 
-def test_paper_scenario_is_the_spec_layout() -> None:
+def test_paper_scenario_keeps_table_1() -> None:
+    """Calibration may choose what the paper leaves unstated, never what Table 1 states."""
     sc = load_scenario("paper")
     assert sc.name == "paper"
-    assert sc.formation.count == 5
-    assert [(o.center, o.radius) for o in sc.obstacles][:2] == [
-        ((150.0, 45.0, 20.0), 30.0),
-        ((150.0, -45.0, 20.0), 30.0),
-    ]
+    assert (sc.formation.count, sc.simulation.duration) == (5, 32.0)
+    c = sc.control
+    assert (c.speed_min, sc.leader.speed_ref, c.speed_max) == (10.0, 25.0, 40.0)
+    assert (c.kp, c.kv, c.k_obs, c.d_obs, c.k_col, c.d_col) == (5.0, 6.0, 2000.0, 25.0, 350.0, 8.0)
+    assert sc.formation.smoothing == 0.1
+    assert sc.formation.v_shape == (
+        (0.0, 0.0, 0.0), (-15.0, 15.0, 0.0), (-15.0, -15.0, 0.0), (-30.0, 30.0, 0.0),
+        (-30.0, -30.0, 0.0),
+    )  # fmt: skip
 
 
 @pytest.mark.parametrize(
@@ -374,7 +379,7 @@ def test_scenario_reference_documents_every_field() -> None:
 
 
 def test_offsets_are_generated_for_any_count() -> None:
-    sc = load_scenario("paper", {"formation.count": 7})
+    sc = load_scenario("open-field", {"formation.count": 7})
     assert sc.formation.v_shape == (
         (0.0, 0.0, 0.0), (-15.0, 15.0, 0.0), (-15.0, -15.0, 0.0), (-30.0, 30.0, 0.0),
         (-30.0, -30.0, 0.0), (-45.0, 45.0, 0.0), (-45.0, -45.0, 0.0),
@@ -382,7 +387,7 @@ def test_offsets_are_generated_for_any_count() -> None:
     assert sc.formation.single_file == tuple((-15.0 * i, 0.0, 0.0) for i in range(7))
     text = dump_scenario(sc)
     assert "v_shape" not in text  # generated: left out, so a new count regenerates
-    assert load_scenario("paper", {"formation.count": 7}).with_overrides(
+    assert load_scenario("open-field", {"formation.count": 7}).with_overrides(
         {"formation.count": 3}
     ).formation.v_shape == ((0.0, 0.0, 0.0), (-15.0, 15.0, 0.0), (-15.0, -15.0, 0.0))
 

@@ -145,7 +145,8 @@ def app() -> None:
     type=click.Choice(["auto", "numpy", "numba"]),
     default="auto",
     show_default=True,
-    help="Compute engine: numba (compiled) when installed, else numpy (the reference).",
+    help="Compute engine: numpy (the reference) or numba (compiled kernels, same numbers); "
+    "auto picks numba for large swarms when it is installed.",
 )
 def run(
     scenario: str,

@@ -45,11 +45,18 @@ Backend = Literal["auto", "numpy", "numba"]
 BACKENDS = {"numpy": "uavform.step_numpy", "numba": "uavform.step_numba"}
 
 
-def _backend(name: str) -> ModuleType:
+#: ``auto`` compiles only when a batch holds at least this many agents (B × N): below it, the
+#: numpy path finishes before numba would have loaded its cache, let alone compiled.
+AUTO_NUMBA_AGENTS = 64
+
+
+def _backend(name: str, params: BatchParams) -> ModuleType:
     if name == "auto":
+        if params.batch * params.count < AUTO_NUMBA_AGENTS:
+            return importlib.import_module(BACKENDS["numpy"])
         try:
             return importlib.import_module(BACKENDS["numba"])
-        except ImportError:
+        except ImportError:  # numba not installed: the reference path gives the same numbers
             return importlib.import_module(BACKENDS["numpy"])
     if name not in BACKENDS:
         raise ValueError(f"`backend` must be one of auto, {', '.join(BACKENDS)} (got {name!r})")
@@ -100,7 +107,7 @@ def run_batch(
     """
     if every < 1:
         raise ValueError(f"`every` must be >= 1 (got {every})")
-    step = _backend(backend)
+    step = _backend(backend, params)
     P = params
     K, B, N = P.steps, P.batch, P.count
     steps = _recorded_steps(P, every, record)
@@ -199,7 +206,8 @@ def simulate_batch(
     Members may differ in UAV count, obstacles, gains, offsets, heading, ``Δt`` and duration.
     ``record_every`` keeps every m-th sample (and the last); ``metrics_only`` keeps none —
     the measures (``Run.metrics()``) still come from every sample. ``backend``: ``"numpy"``
-    (reference), ``"numba"`` (compiled) or ``"auto"`` (numba when installed). Returns one
+    (reference), ``"numba"`` (compiled) or ``"auto"`` (numba when installed and the batch
+    holds at least :data:`AUTO_NUMBA_AGENTS` agents, numpy otherwise). Returns one
     :class:`Run` per scenario, in order.
     """
     scenarios = list(scenarios)

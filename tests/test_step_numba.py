@@ -1,0 +1,366 @@
+"""The compiled backend against the numpy reference: same numbers, sample by sample and run by run.
+
+The kernels reproduce numpy's rounding, so the comparisons are at a relative 1e-12 and in fact
+find no difference at all. The neighbour searches (UAV grid, obstacle tree) are checked
+against the all-pairs loops, and on a 20,000-UAV scene against local numpy references.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import subprocess
+import sys
+from dataclasses import fields, replace
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from scipy.spatial import cKDTree
+
+pytest.importorskip("numba")
+
+import uavform
+from uavform import step_numba, step_numpy
+from uavform.forces import (
+    collision_term,
+    obstacle_clearance,
+    obstacle_term,
+    tracking_term,
+)
+from uavform.formation import restricted_space, smooth_offsets, target_offsets
+from uavform.geometry import leader_frame, min_pair_distance, offsets_to_world
+from uavform.leader import centre_error, leader_speed
+from uavform.params import BatchParams
+from uavform.run import Run
+
+RTOL = 1e-12
+KERNEL_MODULES = (
+    "uavform.step_numba",
+    "uavform.numba_kernels",
+    "uavform.neighbours",
+    "uavform.obstacle_tree",
+    "uavform.numba_terms",
+)
+SAMPLE_FIELDS = [f.name for f in fields(step_numpy.Sample)]
+RUN_ARRAYS = [f.name for f in fields(Run) if f.name not in ("scenario", "summary")]
+
+
+def assert_same(a: np.ndarray, b: np.ndarray, what: str) -> None:
+    """Equal to a relative ``RTOL``, ``NaN`` and ``inf`` in the same places."""
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape, what
+    if a.dtype == bool:
+        np.testing.assert_array_equal(a, b, err_msg=what)
+    else:
+        np.testing.assert_allclose(a, b, rtol=RTOL, atol=0.0, equal_nan=True, err_msg=what)
+
+
+def assert_same_sample(s: step_numpy.Sample, r: step_numpy.Sample, what: str = "") -> None:
+    for name in SAMPLE_FIELDS:
+        assert_same(getattr(s, name), getattr(r, name), f"{what} {name}")
+
+
+# -- random batches ------------------------------------------------------------------------------
+def make_params(
+    rng: np.random.Generator,
+    B: int,
+    N: int,
+    M: int,
+    *,
+    pad_uavs: bool = True,
+    pad_obstacles: bool = True,
+    span: float = 60.0,
+    radius: tuple[float, float] = (0.0, 20.0),
+) -> BatchParams:
+    """A batch of ``B`` members with random gains, headings, offsets, obstacles and masks."""
+    uav_mask = np.ones((B, N), dtype=bool)
+    mask = np.ones((B, M), dtype=bool)
+    for b in range(B):
+        if pad_uavs and N > 1:
+            uav_mask[b, rng.integers(1, N + 1) :] = False
+        if pad_obstacles and M:
+            mask[b, rng.integers(0, M + 1) :] = False
+    angle = rng.uniform(0, 2 * np.pi, B)
+    heading = np.stack([np.cos(angle), np.sin(angle), np.zeros(B)], axis=1)
+    d_f, d_r, d_u = leader_frame(heading)
+    v_shape = rng.uniform(-30, 30, (B, N, 3)) * uav_mask[..., None]
+    single_file = rng.uniform(-30, 30, (B, N, 3)) * uav_mask[..., None]
+    centers = rng.uniform(-span, span, (B, M, 3)) * mask[..., None]
+    radii = rng.uniform(*radius, (B, M)) * mask
+    v_min = rng.uniform(1, 15, B)
+
+    def u(lo: float, hi: float) -> np.ndarray:
+        return rng.uniform(lo, hi, B)
+
+    return BatchParams(
+        dt=u(0.005, 0.05), steps=10, steps_each=np.full(B, 10), uav_mask=uav_mask,
+        start=rng.uniform(-10, 10, (B, 3)), d_f=d_f, d_r=d_r, d_u=d_u,
+        v_ref=v_min + u(0, 20), lambda_s=u(0.1, 3), e_th=u(0, 5), e_scale=u(1, 20),
+        v_shape=v_shape, single_file=single_file, smoothing=u(0.01, 1.0),
+        det_range=u(10, 120), det_lateral=u(5, 60), kp=u(0.5, 8), kv=u(0.5, 8),
+        k_obs=u(100, 5000), d_obs=u(5, 40), d_min=u(0.05, 2), k_col=u(10, 500),
+        d_col=u(2, 20), v_min=v_min, v_max=v_min + u(20, 40), centers=centers, radii=radii,
+        mask=mask,
+    )  # fmt: skip
+
+
+def make_state(
+    rng: np.random.Generator, P: BatchParams, span: float = 60.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    B, N = P.batch, P.count
+    p = rng.uniform(-span, span, (B, N, 3))
+    v = rng.normal(0, 15, (B, N, 3))
+    p_l = rng.uniform(-span, span, (B, 3))
+    o_prev = rng.uniform(-30, 30, (B, N, 3))
+    return p, v, p_l, o_prev
+
+
+def both(P: BatchParams, p, v, p_l, o_prev, search: step_numba.Search = "auto"):
+    return (
+        step_numba.sample(P, p, v, p_l, o_prev, search=search),
+        step_numpy.sample(P, p, v, p_l, o_prev),
+    )
+
+
+@st.composite
+def batches(draw: st.DrawFn):
+    """A random batch and state, with coincident UAVs, UAVs at obstacle centres, a zero
+    velocity command and UAVs at the leader sometimes."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    B, N, M = draw(st.integers(1, 3)), draw(st.integers(1, 7)), draw(st.integers(0, 6))
+    P = make_params(rng, B, N, M, pad_uavs=draw(st.booleans()), pad_obstacles=draw(st.booleans()))
+    p, v, p_l, o_prev = make_state(rng, P, span=draw(st.sampled_from([15.0, 60.0])))
+    if N > 1 and draw(st.booleans()):
+        p[:, 1] = p[:, 0]  # coincident UAVs (real or padding)
+    if N > 2 and draw(st.booleans()):
+        p[:, 2] = p[:, 0]  # three at one point
+    if M and draw(st.booleans()):
+        p[:, -1] = P.centers[:, 0]  # a UAV at an obstacle centre
+    if draw(st.booleans()):
+        p_l[:] = p[:, 0]  # leader on a UAV
+    if draw(st.booleans()):
+        v[:, 0] = 0.0
+    return P, p, v, p_l, o_prev
+
+
+# -- one sample ----------------------------------------------------------------------------------
+@given(batches())
+def test_sample_and_advance_match_numpy(batch) -> None:
+    P, p, v, p_l, o_prev = batch
+    s, r = both(P, p, v, p_l, o_prev)
+    assert_same_sample(s, r)
+    for a, b, name in zip(
+        step_numba.advance(P, p, v, p_l, s),
+        step_numpy.advance(P, p, v, p_l, r),
+        "p v p_l".split(),
+        strict=True,
+    ):
+        assert_same(a, b, name)
+
+
+@given(batches())
+def test_index_path_matches_all_pairs(batch) -> None:
+    P, p, v, p_l, o_prev = batch
+    r = step_numba.sample(P, p, v, p_l, o_prev, search="all-pairs")
+    assert_same_sample(step_numba.sample(P, p, v, p_l, o_prev, search="index"), r, "index")
+
+
+def test_zero_velocity_command_falls_back_to_v_min_d_f() -> None:
+    rng = np.random.default_rng(3)
+    P = make_params(rng, 2, 3, 2)
+    p, v, p_l, o_prev = make_state(rng, P)
+    s = step_numpy.sample(P, p, v, p_l, o_prev)
+    s = replace(s, command=np.zeros_like(s.command))
+    v0 = np.zeros_like(v)
+    for a, b in zip(
+        step_numba.advance(P, p, v0, p_l, s), step_numpy.advance(P, p, v0, p_l, s), strict=True
+    ):
+        assert_same(a, b, "advance")
+
+
+def test_nan_positions_spread_like_the_reference() -> None:
+    rng = np.random.default_rng(4)
+    P = make_params(rng, 3, 6, 4, pad_uavs=False)
+    p, v, p_l, o_prev = make_state(rng, P)
+    p[0, 2, 1] = np.nan  # a real UAV of member 0
+    p[1, 5, :] = np.nan  # another member's last UAV
+    with np.errstate(invalid="ignore"):
+        for search in ("all-pairs", "index"):
+            s, r = both(P, p, v, p_l, o_prev, search)
+            assert_same_sample(s, r, search)
+
+
+def test_no_obstacles_and_single_uav() -> None:
+    rng = np.random.default_rng(5)
+    for N, M in ((1, 0), (1, 3), (4, 0)):
+        P = make_params(rng, 2, N, M)
+        s, r = both(P, *make_state(rng, P))
+        assert_same_sample(s, r, f"N={N} M={M}")
+
+
+def test_sample_accepts_non_contiguous_state() -> None:
+    rng = np.random.default_rng(6)
+    P = make_params(rng, 2, 5, 3)
+    p, v, p_l, o_prev = make_state(rng, P)
+    pf = np.asfortranarray(p)
+    s, r = both(P, pf, v[:, :, :], p_l, o_prev)
+    assert_same_sample(s, r)
+
+
+# -- neighbour search at scale -------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("n", "span", "m"),
+    [(400, 60.0, 0), (300, 400.0, 120), (250, 4000.0, 40)],
+    ids=["dense-cluster", "sparse-with-obstacles", "very-sparse"],
+)
+def test_grid_and_tree_match_all_pairs(n: int, span: float, m: int) -> None:
+    rng = np.random.default_rng(n)
+    P = make_params(rng, 2, n, m, pad_uavs=False, span=span, radius=(0.0, 30.0))
+    p, v, p_l, o_prev = make_state(rng, P, span=span)
+    p[:, 10] = p[:, 3]  # a coincident pair on the grid
+    if m:
+        p[:, 20] = P.centers[:, 0]
+    auto = step_numba.sample(P, p, v, p_l, o_prev)  # grid (n > 32), tree when m > 32
+    pairs = step_numba.sample(P, p, v, p_l, o_prev, search="all-pairs")
+    assert_same_sample(auto, pairs, "auto vs all-pairs")
+    assert_same_sample(auto, step_numpy.sample(P, p, v, p_l, o_prev), "auto vs numpy")
+
+
+@pytest.mark.parametrize("split", ["serial", "by-member", "by-uav"], ids=lambda s: f"threads-{s}")
+def test_every_driver_matches_numpy(split: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Force each way of splitting the work (members share nothing, so all agree)."""
+    never, always = 10**18, 0
+    work, uavs = {
+        "serial": (never, never),
+        "by-member": (always, never),
+        "by-uav": (always, always),
+    }[split]
+    for name, value in (
+        ("PARALLEL_WORK", work),
+        ("UAV_PARALLEL", uavs),
+        ("PARALLEL_REFERENCES", work),
+        ("PARALLEL_ADVANCE", work),
+    ):
+        monkeypatch.setattr(step_numba, name, value)
+    rng = np.random.default_rng(9)
+    P = make_params(rng, 5, 120, 40, span=80.0)  # members with and without grid / tree
+    p, v, p_l, o_prev = make_state(rng, P, span=80.0)
+    p[:, 7] = p[:, 2]
+    for call in range(4):  # threaded plans time both kernels in turn: serial, threaded, …
+        s, r = both(P, p, v, p_l, o_prev)
+        assert_same_sample(s, r, f"{split} call {call}")
+        for a, b in zip(
+            step_numba.advance(P, p, v, p_l, s), step_numpy.advance(P, p, v, p_l, r), strict=True
+        ):
+            assert_same(a, b, f"{split} advance, call {call}")
+
+
+def test_min_separation_on_a_sparse_lattice_is_exact() -> None:
+    """No pair within ``d_col``: the grid must still find the exact minimum."""
+    rng = np.random.default_rng(7)
+    P = make_params(rng, 1, 27 * 8, 0, pad_uavs=False)
+    d_col = float(P.d_col[0])
+    g = np.stack(np.meshgrid(*[np.arange(6)] * 3, indexing="ij"), -1).reshape(-1, 3)[: P.count]
+    for spacing in (1.0, 1.7, 9.0):
+        p = (g * spacing * d_col + rng.uniform(-0.01, 0.01, (P.count, 3)))[None]
+        s = step_numba.sample(P, p, p * 0.0, p[:, 0], P.v_shape)
+        assert_same(s.min_separation, min_pair_distance(p), f"spacing {spacing}")
+
+
+def test_sparse_20000_uav_scene_runs_on_the_grid() -> None:
+    """One sample of 20,000 UAVs and 200 obstacles; checked against numpy on subsets."""
+    rng = np.random.default_rng(8)
+    n, m, span = 20_000, 200, 1200.0
+    P = make_params(rng, 1, n, m, pad_uavs=False, pad_obstacles=False, span=span)
+    P = replace(P, d_col=np.array([8.0]), d_obs=np.array([25.0]))
+    p, v, p_l, o_prev = make_state(rng, P, span=span)
+    s = step_numba.sample(P, p, v, p_l, o_prev)
+    assert np.isfinite(s.command).all()
+    nearest, _ = cKDTree(p[0]).query(p[0], k=2)  # rounds its own way: within 1e-15
+    assert_same(s.min_separation, nearest[:, 1].min(keepdims=True), "min separation")
+    # clearance: numpy's own formula in blocks
+    for lo in range(0, n, 2000):
+        ref = obstacle_clearance(p[:, lo : lo + 2000], P.centers, P.radii).min(axis=-1)
+        assert_same(s.clearance[:, lo : lo + 2000], ref, "clearance")
+    # commands of a subset: numpy on each UAV's neighbourhood, kept in index order
+    chi = restricted_space(p_l, P.centers, P.radii, P.d_f, P.d_r, P.d_u, P.det_range,
+                           P.det_lateral)  # fmt: skip
+    o_leader = smooth_offsets(o_prev, target_offsets(chi, P.v_shape, P.single_file), P.smoothing)
+    o = offsets_to_world(o_leader, P.d_f, P.d_r, P.d_u)
+    e_c = centre_error(p, p_l, o, P.uav_mask)
+    v_l = leader_speed(e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)[:, None] * P.d_f
+    for got, want, what in ((s.mode, chi, "mode"), (s.offset_leader, o_leader, "offsets"),
+                            (s.offset, o, "offset"), (s.centre_error, e_c, "e_c"),
+                            (s.leader_velocity, v_l, "v_l")):  # fmt: skip
+        assert_same(got, want, what)
+    track = tracking_term(p, v, p_l[:, None] + o, v_l, P.kp, P.kv)
+    for i in rng.choice(n, 60, replace=False):
+        near = np.flatnonzero(np.linalg.norm(p[0] - p[0, i], axis=-1) < 3 * float(P.d_col[0]))
+        col = collision_term(p[:, near], P.k_col, P.d_col, P.d_min, P.d_r)[0, near == i][0]
+        obs = obstacle_term(p[:, [i]], P.centers, P.radii, P.k_obs, P.d_obs, P.d_min, P.d_r)
+        assert_same(s.command[0, i], (track[0, i] + obs[0, 0]) + col, f"command of UAV {i}")
+
+
+# -- whole runs ----------------------------------------------------------------------------------
+#: Above this many UAV-steps × (UAVs + obstacles) the numpy reference takes minutes: such a
+#: scenario runs with fewer UAVs and a shorter duration, unless UAVFORM_SLOW_TESTS is set.
+FULL_RUN_BUDGET = 1e9
+
+
+@pytest.mark.parametrize("name", sorted(uavform.builtin_scenarios()))
+def test_full_run_matches_numpy(name: str) -> None:
+    sc = uavform.load_scenario(name)
+    n = sc.formation.count
+    if n * (n + len(sc.obstacles)) * sc.steps > FULL_RUN_BUDGET and not os.environ.get(
+        "UAVFORM_SLOW_TESTS"
+    ):
+        sc = uavform.load_scenario(name, {"formation.count": 120, "simulation.duration": 10.0})
+    a = uavform.simulate(sc, backend="numba")
+    b = uavform.simulate(sc, backend="numpy")
+    for field in RUN_ARRAYS:
+        assert_same(getattr(a, field), getattr(b, field), field)
+    assert a.summary == b.summary
+
+
+def test_batch_of_mixed_members_matches_numpy() -> None:
+    base = uavform.load_scenario("paper")
+    scs = [
+        base.with_overrides({"simulation.duration": 4.0}),
+        uavform.load_scenario("open-field").with_overrides({"simulation.duration": 3.0}),
+        base.with_overrides({"simulation.duration": 5.0, "leader.heading": [0.6, 0.8, 0.0]}),
+    ]
+    a = uavform.engine.simulate_batch(scs, backend="numba")
+    b = uavform.engine.simulate_batch(scs, backend="numpy")
+    for ra, rb in zip(a, b, strict=True):
+        for field in RUN_ARRAYS:
+            assert_same(getattr(ra, field), getattr(rb, field), field)
+        assert ra.summary == rb.summary
+
+
+# -- module behaviour ----------------------------------------------------------------------------
+def test_auto_backend_is_numba_for_a_large_batch() -> None:
+    from uavform import engine
+
+    sc = uavform.load_scenario("paper")
+    P = BatchParams.from_scenarios([sc] * (engine.AUTO_NUMBA_AGENTS // sc.formation.count + 1))
+    assert engine._backend("auto", P) is step_numba
+
+
+def test_import_raises_importerror_without_numba(monkeypatch: pytest.MonkeyPatch) -> None:
+    for mod in KERNEL_MODULES:
+        monkeypatch.delitem(sys.modules, mod, raising=False)
+    monkeypatch.setitem(sys.modules, "numba", None)
+    with pytest.raises(ImportError):
+        importlib.import_module("uavform.step_numba")
+
+
+def test_import_compiles_nothing() -> None:
+    code = (
+        f"import importlib\nms = [importlib.import_module(m) for m in {KERNEL_MODULES!r}]\n"
+        "ds = [o for m in ms for o in vars(m).values() if hasattr(o, 'signatures')]\n"
+        "assert len(ds) > 20, len(ds)\n"
+        "assert not any(d.signatures for d in ds), [d for d in ds if d.signatures]\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
