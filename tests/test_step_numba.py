@@ -11,6 +11,7 @@ import importlib
 import os
 import subprocess
 import sys
+import time
 from dataclasses import fields, replace
 
 import numpy as np
@@ -255,6 +256,23 @@ def test_every_driver_matches_numpy(split: str, monkeypatch: pytest.MonkeyPatch)
             step_numba.advance(P, p, v, p_l, s), step_numpy.advance(P, p, v, p_l, r), strict=True
         ):
             assert_same(a, b, f"{split} advance, call {call}")
+
+
+def test_kernel_choice_probes_both_then_keeps_the_faster() -> None:
+    calls: list[str] = []
+
+    def fast(*_: object) -> None:
+        calls.append("fast")
+
+    def slow(*_: object) -> None:
+        calls.append("slow")
+        time.sleep(0.002)
+
+    choice = step_numba._Choice(slow, fast)
+    for _ in range(2 * choice.PROBE + 6):
+        choice()
+    assert calls[: 2 * choice.PROBE] == ["slow", "fast"] * choice.PROBE
+    assert calls[2 * choice.PROBE :] == ["fast"] * 6
 
 
 def test_min_separation_on_a_sparse_lattice_is_exact() -> None:

@@ -42,7 +42,6 @@ __all__ = [
     "obstacle_push",
     "obstacles_all_pairs",
     "pair_push",
-    "real_slots",
     "references",
     "repulsion",
     "sq3",
@@ -111,22 +110,6 @@ def nearer(clear: float, s: float, rho: float) -> float:
         if reach <= 0.0 or s > reach * reach * (1.0 + 1e-12):
             return clear
     return min(clear, math.sqrt(s) - rho)
-
-
-@jit()
-def real_slots(mask: Mask) -> Index:
-    """Indices of the ``True`` entries of a 1-D mask, ascending."""
-    n = 0
-    for i in range(mask.size):
-        if mask[i]:
-            n += 1
-    out = np.empty(n, dtype=np.int64)
-    n = 0
-    for i in range(mask.size):
-        if mask[i]:
-            out[n] = i
-            n += 1
-    return out
 
 
 @jit()

@@ -9,11 +9,14 @@ the reference's numbers bit for bit (the tests hold them to 1e-12).
 
 A sample is two compiled phases around numpy's ``exp``: the flag, offsets and centre error;
 then :func:`uavform.leader.leader_speed` (numpy, so that ``exp`` rounds as in the reference);
-then the command with clearance and minimum separation. Members with more than
-:data:`ALL_PAIRS_UAVS` UAVs find their neighbours in a hash grid rebuilt every sample, and
-members with more than :data:`ALL_PAIRS_OBSTACLES` obstacles query a tree built once per
-``BatchParams`` (:mod:`uavform.neighbours`), so a sample costs O(N + M) per member rather than
-O(N² + N·M). Threads split the members of a large batch, or the UAVs of a large member.
+then the command with clearance and minimum separation (:mod:`uavform.numba_kernels`).
+Members with more than :data:`ALL_PAIRS_UAVS` UAVs find their neighbours in a grid rebuilt
+every sample (:mod:`uavform.neighbours`), and members with more than
+:data:`ALL_PAIRS_OBSTACLES` obstacles query a tree built once per ``BatchParams``
+(:mod:`uavform.obstacle_tree`), so a sample costs O(N + M) per member rather than
+O(N² + N·M). Threads may split the members of a large batch, or the UAVs of a large member;
+whether they do is measured, not assumed (:class:`_Choice`): on a busy machine a parallel
+region can wait a scheduler slice for its second core.
 
 Importing this module compiles nothing (the kernels compile on first use and are cached on
 disk); it raises ``ImportError`` when numba is missing, which the engine's ``"auto"`` uses.
@@ -45,6 +48,8 @@ from uavform.numba_kernels import (
     commands_by_member,
     commands_by_uav,
     commands_serial,
+    pairs_by_member,
+    pairs_serial,
     references_parallel,
     references_serial,
 )
@@ -250,6 +255,22 @@ class _Plan:
     advance: Callable[..., None]  # compiled step 5
 
 
+def _rest_commands(all_pairs: bool, use_threads: bool) -> Callable[..., None]:
+    """Phase 2 of the members not split by UAV. When all of them use all pairs, the kernels
+    that hold the searches are not called, so small scenarios never compile them."""
+    if not all_pairs:
+        return _serial_or_threaded(commands_serial, commands_by_member, use_threads)
+    flat = _serial_or_threaded(pairs_serial, pairs_by_member, use_threads)
+
+    def run(members: Index, pairs: Mask, *args: Any) -> None:
+        (p, v, p_l, o, v_l, sc, frame, uav_mask, centers, radii, mask, _, _, _, _, m_real,
+         _, _, _, _, u, clear, min_sep) = args  # fmt: skip
+        flat(members, p, v, p_l, o, v_l, sc, frame, uav_mask, centers, radii, mask, m_real, u,
+             clear, min_sep)  # fmt: skip
+
+    return run
+
+
 def _large_member(b: int) -> Callable[..., None]:
     """Phase 2 of one large member: its UAVs split across threads, or all on this one."""
     one, not_all_pairs = np.array([b], dtype=np.int64), np.zeros(1, dtype=np.bool_)
@@ -285,16 +306,17 @@ def _plan(prep: _Prepared, search: Search) -> _Plan:
     work = int((inter[rest] * N).sum())
     use_grid = np.ascontiguousarray(use_grid, dtype=np.bool_)
     use_tree = np.ascontiguousarray(use_tree, dtype=np.bool_)
+    pairs = np.ascontiguousarray(~(use_grid | use_tree)[rest], dtype=np.bool_)
     plan = _Plan(
         references=_serial_or_threaded(references_serial, references_parallel,
                                        threads and B > 1 and B * (N + M) >= PARALLEL_REFERENCES),
-        commands=_serial_or_threaded(commands_serial, commands_by_member,
-                                     threads and rest.size > 1 and work >= PARALLEL_WORK),
+        commands=_rest_commands(bool(pairs.all()), threads and rest.size > 1
+                                and work >= PARALLEL_WORK),
         use_grid=use_grid,
         use_tree=use_tree,
         by_uav=[_large_member(int(b)) for b in np.flatnonzero(by_uav)],
         rest=rest,
-        pairs=np.ascontiguousarray(~(use_grid | use_tree)[rest], dtype=np.bool_),
+        pairs=pairs,
         advance=_serial_or_threaded(advance_serial, advance_parallel,
                                     threads and B * N >= PARALLEL_ADVANCE),
     )  # fmt: skip
