@@ -166,3 +166,86 @@ def test_obstacle_contacts_count_samples_at_or_inside_the_surface() -> None:
     m = compute_metrics(_run(sc, p))
     assert m["obstacle_contacts"] == 2
     assert m["min_obstacle_clearance"] == pytest.approx(-4.0)
+
+
+# -- the comparison measures (issue 6) ---------------------------------------------------------
+def _long_scenario(count: int, steps: int, dt: float = 0.5, d_col: float = 8.0) -> Scenario:
+    v_shape = [[0.0, 0.0, 0.0], [-15.0, 15.0, 0.0], [-15.0, -15.0, 0.0]][:count]
+    single = [[0.0, 0.0, 0.0], [-15.0, 0.0, 0.0], [-30.0, 0.0, 0.0]][:count]
+    return Scenario.model_validate(
+        {
+            "simulation": {"duration": steps * dt, "dt": dt},
+            "formation": {"count": count, "v_shape": v_shape, "single_file": single},
+            "control": {"d_col": d_col, "kp": 1.0, "kv": 1.0},
+        }
+    )
+
+
+def test_separation_violations_count_pair_samples_closer_than_d_col() -> None:
+    # the pair distances of P: 5, 10, 6.708 | 2, 7, 7.28 | 8, 12, 14.4; d_col = 8 → strictly less
+    m = compute_metrics(_run(_long_scenario(3, 2), P))
+    assert m["separation_violations"] == 2 + 3 + 0
+
+
+def test_recovery_time_and_chattering_by_hand() -> None:
+    # dt = 0.5; mode: on at k=1, off at k=2 (0.5 s after: chattering), on at k=5, off at k=7
+    mode = np.array([0, 1, 0, 0, 0, 1, 1, 0, 0, 0, 0], dtype=bool)
+    n_t = len(mode)
+    pos = np.zeros((n_t, 1, 3))
+    pos[:, 0, 1] = [0, 0, 0.5, 2.0, 0.2, 0, 0, 3.0, 3.0, 1.0, 0.9]  # error from a zero offset
+    sc = _long_scenario(1, n_t - 1)
+    m = compute_metrics(_run(sc, pos, mode=mode, leader_velocity=np.zeros((n_t, 3)),
+                            velocity=np.zeros((n_t, 1, 3))))  # fmt: skip
+    assert m["mode_switches"] == 4
+    # switches at k = 1, 2, 5, 7: gaps 0.5 s (not < 0.5), 1.5 s, 1.0 s → none chatter
+    assert m["chattering_switches"] == 0
+    # window 1 ends at k=2 with error 0.5 < 1 → 0 s; window 2 ends at k=7 (error 3), error
+    # first below 1 m at k=10 (0.9; 1.0 is not below) → 1.5 s
+    assert m["recovery_times"] == [0.0, 1.5]
+    assert m["recovery_time_max"] == 1.5
+
+
+def test_chattering_and_unrecovered_windows() -> None:
+    mode = np.array([0, 1, 0, 1, 1, 1, 0, 0], dtype=bool)  # dt 0.2: gaps 0.2, 0.2, 0.6 s
+    n_t = len(mode)
+    pos = np.zeros((n_t, 1, 3))
+    pos[:, 0, 1] = 5.0  # never back in its slot
+    sc = _long_scenario(1, n_t - 1, dt=0.2)
+    m = compute_metrics(_run(sc, pos, mode=mode, leader_velocity=np.zeros((n_t, 3)),
+                            velocity=np.zeros((n_t, 1, 3))))  # fmt: skip
+    assert m["mode_switches"] == 4
+    assert m["chattering_switches"] == 2
+    # the first window's recovery is cut by the second window; the second never recovers
+    assert m["recovery_times"] == [None, None]
+    assert m["recovery_time_max"] is None
+
+
+def test_a_stall_is_counted_once_when_it_lasts_half_a_second() -> None:
+    # one UAV 3 m from its slot; kp = kv = 1 and v = v_l: tracking = 3 m/s²; command 0.2 m/s²
+    # (≤ 10 %) for samples 2–4 (1.0 s at dt 0.5 ≥ 0.5 s), then 0.5 m/s² (> 10 %) at 5, again
+    # stalled at 6 only (0.5 s: one sample is enough at dt 0.5, ⌈0.5/0.5⌉ = 1)
+    n_t = 8
+    pos = np.zeros((n_t, 1, 3))
+    pos[:, 0, 1] = 3.0
+    command = np.zeros((n_t, 1, 3))
+    command[:, 0, 0] = [1.0, 1.0, 0.2, 0.2, 0.2, 0.5, 0.2, 1.0]
+    sc = _long_scenario(1, n_t - 1)
+    m = compute_metrics(_run(sc, pos, command=command))
+    assert m["stalls"] == 2
+    # with a finer step a stall must last ⌈0.5/0.1⌉ = 5 samples
+    sc_fine = _long_scenario(1, n_t - 1, dt=0.1)
+    assert compute_metrics(_run(sc_fine, pos, command=command))["stalls"] == 0
+    command[1:7, 0, 0] = 0.1
+    assert compute_metrics(_run(sc_fine, pos, command=command))["stalls"] == 1
+
+
+def test_no_stall_in_slot_or_without_repulsion() -> None:
+    n_t = 6
+    pos = np.zeros((n_t, 1, 3))
+    pos[:, 0, 1] = 0.9  # in its slot (< 1 m): a small command is no stall
+    sc = _long_scenario(1, n_t - 1)
+    assert compute_metrics(_run(sc, pos))["stalls"] == 0
+    pos[:, 0, 1] = 3.0
+    command = np.zeros((n_t, 1, 3))
+    command[:, 0, 1] = -3.0  # the tracking command itself: ‖u‖ = ‖F_track‖
+    assert compute_metrics(_run(sc, pos, command=command))["stalls"] == 0

@@ -19,11 +19,13 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from uavform.forces import tracking_term
 from uavform.geometry import offsets_to_world
-from uavform.metrics import MetricsAccumulator
+from uavform.metrics import MetricsAccumulator, SampleMeasures, UavReducer, close_pairs
 from uavform.params import BatchParams
 from uavform.run import Run
 from uavform.scenario import Scenario
+from uavform.step_numpy import Sample
 
 __all__ = [
     "BACKENDS",
@@ -92,6 +94,32 @@ def _recorded_steps(params: BatchParams, every: int, record: bool) -> NDArray[np
     return np.union1d(ks, params.steps_each)
 
 
+def _norm(x: Array) -> Array:
+    return np.asarray(np.linalg.norm(x, axis=-1))
+
+
+def _measure(
+    P: BatchParams, reducer: UavReducer, p: Array, v: Array, desired: Array, s: Sample
+) -> SampleMeasures:
+    """The per-sample reductions of one sample (``T = 1``) for the metrics."""
+    tracking = tracking_term(p, v, desired, s.leader_velocity, P.kp, P.kv)
+    close = np.zeros(P.batch, dtype=np.int64)
+    near = np.flatnonzero(s.min_separation < P.d_col)  # pairs are counted only where any is close
+    if near.size:
+        close[near] = close_pairs(p[near], P.d_col[near], P.uav_mask[near])
+    return reducer.reduce(
+        _norm(s.command)[None],
+        _norm(tracking)[None],
+        _norm(v)[None],
+        _norm(p - desired)[None],
+        _norm(v - s.leader_velocity[:, None, :])[None],
+        s.clearance[None],
+        s.min_separation[None],
+        close[None],
+        s.mode[None],
+    )
+
+
 def run_batch(
     params: BatchParams,
     progress: Progress | None = None,
@@ -130,19 +158,11 @@ def run_batch(
     p = p_l[:, None, :] + offsets_to_world(P.v_shape, P.d_f, P.d_r, P.d_u)
     v = np.broadcast_to(P.v_ref[:, None, None] * P.d_f[:, None, :], (B, N, 3)).copy()
     o_prev = P.v_shape
+    reducer = UavReducer(P.dt, P.uav_mask)
     for k in range(K + 1):
         s = step.sample(P, p, v, p_l, o_prev)
         desired = p_l[:, None, :] + s.offset
-        rec.metrics.update(
-            k,
-            np.linalg.norm(s.command, axis=-1)[None],
-            np.linalg.norm(v, axis=-1)[None],
-            np.linalg.norm(p - desired, axis=-1)[None],
-            np.linalg.norm(v - s.leader_velocity[:, None, :], axis=-1)[None],
-            s.mode[None],
-            s.min_separation[None],
-            s.clearance[None],
-        )
+        rec.metrics.update(k, _measure(P, reducer, p, v, desired, s))
         i = slot.get(k)
         if i is not None:
             rec.position[i], rec.velocity[i], rec.command[i], rec.offset[i] = (

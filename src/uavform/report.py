@@ -83,7 +83,8 @@ def _number(x: float) -> str:
 def format_value(key: str, value: Any, unit: str = "") -> str:
     """One metric ``value`` as report text with its ``unit``; ``—`` for ``None``.
 
-    Fractions become percentages, counts integers, windows ``t_on–t_off s`` lists.
+    Fractions become percentages, counts integers, windows ``t_on–t_off s`` lists, lists of
+    times ``x s`` (``None``: "not recovered").
     """
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "— (not defined)"
@@ -92,7 +93,9 @@ def format_value(key: str, value: Any, unit: str = "") -> str:
     if key == "single_file_windows" or (isinstance(value, Sequence) and not isinstance(value, str)):
         if not value:
             return "none"
-        return ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in value)
+        if all(isinstance(w, Sequence) for w in value):
+            return ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in value)
+        return ", ".join("not recovered" if x is None else f"{x:.2f} s" for x in value)
     if isinstance(value, bool) or unit == "count" or isinstance(value, int):
         return str(int(value))
     if isinstance(value, float):

@@ -40,9 +40,9 @@ __all__ = [
 METRIC_COLUMNS: tuple[str, ...] = tuple(METRIC_DESCRIPTIONS)
 
 #: Metrics whose values are lists; stored as JSON text.
-LIST_METRICS = frozenset({"single_file_windows"})
+LIST_METRICS = frozenset({"single_file_windows", "recovery_times"})
 
-_SCHEMA_VERSION = 1
+_SCHEMA_VERSION = 2  # 2: the comparison metrics (stalls, recoveries, violations, chattering)
 
 
 class StoreError(ValueError):
