@@ -43,6 +43,7 @@ KERNEL_MODULES = (
     "uavform.neighbours",
     "uavform.obstacle_tree",
     "uavform.numba_terms",
+    "uavform.fused",
 )
 SAMPLE_FIELDS = [f.name for f in fields(step_numpy.Sample)]
 RUN_ARRAYS = [f.name for f in fields(Run) if f.name not in ("scenario", "summary")]
@@ -56,6 +57,34 @@ def assert_same(a: np.ndarray, b: np.ndarray, what: str) -> None:
         np.testing.assert_array_equal(a, b, err_msg=what)
     else:
         np.testing.assert_allclose(a, b, rtol=RTOL, atol=0.0, equal_nan=True, err_msg=what)
+
+
+def assert_run_close(a: np.ndarray, b: np.ndarray, what: str) -> None:
+    """Whole runs: equal to ``RTOL`` relative to the largest finite magnitude of the array.
+
+    The fused loop takes ``exp`` from the C library, which differs from numpy's in the last
+    bit now and then; a command that is a near-cancelling sum of such terms (−0.0089 out of
+    terms of 10 m/s²) then differs by 1e-12 of itself but by 1e-15 of the terms.
+    """
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape, what
+    if a.dtype == bool:
+        np.testing.assert_array_equal(a, b, err_msg=what)
+        return
+    finite = np.abs(b[np.isfinite(b)])
+    scale = float(finite.max()) if finite.size else 0.0
+    np.testing.assert_allclose(a, b, rtol=RTOL, atol=RTOL * scale, equal_nan=True, err_msg=what)
+
+
+def assert_summary_close(a: dict, b: dict) -> None:
+    """Run measures equal; floats to ``RTOL`` relative (of themselves, or of 1 m near 0)."""
+    assert a.keys() == b.keys()
+    for key in a:
+        x, y = a[key], b[key]
+        if isinstance(y, float) and isinstance(x, float):
+            assert x == pytest.approx(y, rel=RTOL, abs=RTOL), key
+        else:
+            assert x == y, key
 
 
 def assert_same_sample(s: step_numpy.Sample, r: step_numpy.Sample, what: str = "") -> None:
@@ -338,8 +367,8 @@ def test_full_run_matches_numpy(name: str) -> None:
     a = uavform.simulate(sc, backend="numba")
     b = uavform.simulate(sc, backend="numpy")
     for field in RUN_ARRAYS:
-        assert_same(getattr(a, field), getattr(b, field), field)
-    assert a.summary == b.summary
+        assert_run_close(getattr(a, field), getattr(b, field), field)
+    assert_summary_close(a.summary, b.summary)
 
 
 def test_batch_of_mixed_members_matches_numpy() -> None:
@@ -353,8 +382,8 @@ def test_batch_of_mixed_members_matches_numpy() -> None:
     b = uavform.engine.simulate_batch(scs, backend="numpy")
     for ra, rb in zip(a, b, strict=True):
         for field in RUN_ARRAYS:
-            assert_same(getattr(ra, field), getattr(rb, field), field)
-        assert ra.summary == rb.summary
+            assert_run_close(getattr(ra, field), getattr(rb, field), field)
+        assert_summary_close(ra.summary, rb.summary)
 
 
 # -- module behaviour ----------------------------------------------------------------------------
@@ -382,3 +411,41 @@ def test_import_compiles_nothing() -> None:
         "assert not any(d.signatures for d in ds), [d for d in ds if d.signatures]\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+# -- the fused whole-run loop ------------------------------------------------------------------
+def test_fused_loop_serves_small_members_and_not_swarms() -> None:
+    from uavform import fused
+
+    small = BatchParams.from_scenarios([uavform.load_scenario("paper")])
+    big = BatchParams.from_scenarios(
+        [uavform.load_scenario("paper", {"formation.count": step_numba.ALL_PAIRS_UAVS + 1})]
+    )
+    assert fused.fits(small) and not fused.fits(big)
+
+
+@pytest.mark.parametrize("every", [1, 7])
+def test_fused_thinned_and_metrics_only_runs_match_numpy(every: int) -> None:
+    base = uavform.load_scenario("narrow-passage")
+    scs = [base, base.with_overrides({"simulation.duration": 11.0, "formation.count": 3})]
+    for metrics_only in (False, True):
+        a = uavform.engine.simulate_batch(scs, backend="numba", record_every=every,
+                                          metrics_only=metrics_only)  # fmt: skip
+        b = uavform.engine.simulate_batch(scs, backend="numpy", record_every=every,
+                                          metrics_only=metrics_only)  # fmt: skip
+        for ra, rb in zip(a, b, strict=True):
+            np.testing.assert_array_equal(ra.step, rb.step)
+            for field in RUN_ARRAYS:
+                assert_run_close(getattr(ra, field), getattr(rb, field), field)
+            assert_summary_close(ra.summary, rb.summary)
+
+
+def test_fused_progress_reports_chunks() -> None:
+    from uavform import fused
+
+    sc = uavform.load_scenario("paper")
+    calls: list[tuple[int, int]] = []
+    uavform.simulate(sc, backend="numba", progress=lambda d, t: calls.append((d, t)))
+    total = sc.steps + 1
+    assert calls[-1] == (total, total)
+    assert len(calls) == -(-total // fused.CHUNK)

@@ -10,6 +10,7 @@ on the fly. :func:`simulate` is a batch of one: there is no second copy of the p
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -47,19 +48,22 @@ Backend = Literal["auto", "numpy", "numba"]
 BACKENDS = {"numpy": "uavform.step_numpy", "numba": "uavform.step_numba"}
 
 
-#: ``auto`` compiles only when a batch holds at least this many agents (B × N): below it, the
-#: numpy path finishes before numba would have loaded its cache, let alone compiled.
+#: ``auto`` takes the compiled per-sample kernels (scenarios too large for the fused loop)
+#: only when a batch holds at least this many agents (B × N): below it, the numpy path
+#: finishes before numba would have loaded its cache, let alone compiled.
 AUTO_NUMBA_AGENTS = 64
 
 
 def _backend(name: str, params: BatchParams) -> ModuleType:
     if name == "auto":
-        if params.batch * params.count < AUTO_NUMBA_AGENTS:
-            return importlib.import_module(BACKENDS["numpy"])
         try:
-            return importlib.import_module(BACKENDS["numba"])
+            compiled = importlib.import_module(BACKENDS["numba"])
+            fused = importlib.import_module("uavform.fused")
         except ImportError:  # numba not installed: the reference path gives the same numbers
             return importlib.import_module(BACKENDS["numpy"])
+        if fused.fits(params) or params.batch * params.count >= AUTO_NUMBA_AGENTS:
+            return compiled
+        return importlib.import_module(BACKENDS["numpy"])
     if name not in BACKENDS:
         raise ValueError(f"`backend` must be one of auto, {', '.join(BACKENDS)} (got {name!r})")
     return importlib.import_module(BACKENDS[name])
@@ -154,6 +158,14 @@ def run_batch(
         centre_error=np.empty((S, B)),
         metrics=MetricsAccumulator(P.dt, P.steps_each, P.uav_mask),
     )
+    fused = importlib.import_module("uavform.fused") if step.__name__ == BACKENDS["numba"] else None
+    if fused is not None and fused.fits(P):  # the whole run in one compiled loop
+        fields = ("position", "velocity", "command", "offset", "leader_position",
+                  "leader_velocity", "mode", "centre_error")  # fmt: skip
+        slots = np.full(K + 1, -1, dtype=np.int64)
+        slots[steps] = np.arange(S)
+        metrics = fused.run_fused(P, slots, {f: getattr(rec, f) for f in fields}, progress)
+        return dataclasses.replace(rec, metrics=metrics)
     p_l = P.start.copy()
     p = p_l[:, None, :] + offsets_to_world(P.v_shape, P.d_f, P.d_r, P.d_u)
     v = np.broadcast_to(P.v_ref[:, None, None] * P.d_f[:, None, :], (B, N, 3)).copy()

@@ -331,9 +331,9 @@ class MetricsAccumulator:
             row = int(self.steps_each[b]) - k0
             self.sep["last"][b] = m.min_separation[row, b]
             self.pos_final[b] = m.pos_err_max[row, b]
-        self._modes(k, np.where(live, m.mode, False), live, m.pos_err_max < SETTLE_TOL)
+        self.modes(k, np.where(live, m.mode, False), live, m.pos_err_max < SETTLE_TOL)
 
-    def _modes(
+    def modes(
         self,
         k: NDArray[np.int64],
         mode: NDArray[np.bool_],

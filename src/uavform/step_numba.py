@@ -82,7 +82,14 @@ PARALLEL_ADVANCE = 8192
 
 
 #: The modules whose jitted functions call one another across files.
-_KERNEL_MODULES = ("numba_terms", "neighbours", "obstacle_tree", "numba_kernels", "step_numba")
+_KERNEL_MODULES = (
+    "numba_terms",
+    "neighbours",
+    "obstacle_tree",
+    "numba_kernels",
+    "step_numba",
+    "fused",
+)
 
 
 def _drop_stale_caches() -> None:
