@@ -212,3 +212,13 @@ def test_report_of_the_open_field(runs: dict[str, Run]) -> None:
     text = render_report(run, run.metrics())
     assert "with no obstacles" in text
     assert "| Minimum obstacle surface distance | `min_obstacle_clearance` | — " in text
+
+
+def test_figures_drawn_in_worker_processes_equal_those_drawn_here(
+    runs: dict[str, Run], tmp_path: Path
+) -> None:
+    here = save_figures(runs["paper"], tmp_path / "here", workers=1)
+    pool = save_figures(runs["paper"], tmp_path / "pool", workers=2)
+    assert [p.name for p in here] == [p.name for p in pool]
+    for a, b in zip(here, pool, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name

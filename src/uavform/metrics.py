@@ -12,7 +12,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from uavform.forces import obstacle_clearance, tracking_term
 from uavform.geometry import min_pair_distance
@@ -196,6 +195,8 @@ def close_pairs(positions: Array, reach: Array, mask: NDArray[np.bool_]) -> NDAr
             diff = pts[iu[0]] - pts[iu[1]]
             out[b] = np.count_nonzero(np.sqrt(np.einsum("pi,pi->p", diff, diff)) < reach[b])
         else:
+            from scipy.spatial import cKDTree  # only for large formations: scipy loads slowly
+
             tree = cKDTree(pts)
             # query_pairs keeps distances ≤ r; the largest float below reach makes it "<"
             out[b] = len(tree.query_pairs(float(np.nextafter(reach[b], 0.0))))

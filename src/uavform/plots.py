@@ -9,7 +9,10 @@ Distances are in m, speeds in m/s, times in s; UAV ``i`` has the same colour in 
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -483,29 +486,61 @@ FIGURES: dict[str, Callable[..., Any]] = {
 }
 
 
+def _save_one(run: Run, stem: str, path: Path) -> Path:
+    """Draw figure ``stem`` of :data:`FIGURES` and write it to ``path`` (PNG)."""
+    drawn = FIGURES[stem](run)
+    first = drawn[0] if isinstance(drawn, list) else drawn
+    fig = first.figure
+    if not isinstance(fig, Figure):  # drawn into a SubFigure: save the whole figure
+        fig = fig.figure
+    # Constrained layout trims the 2-D figures; a 3-D box leaves margins only "tight" cuts.
+    tight = "tight" if stem == "trajectories_3d" else None
+    fig.savefig(path, dpi=ps.DPI, bbox_inches=tight, pad_inches=0.15)
+    fig.clear()  # no pyplot registry holds it: clearing frees the artists right away
+    return path
+
+
+def _workers(requested: int | None) -> int:
+    """Processes to draw with: ``requested``, or one per core up to 2 where ``fork`` exists
+    (a forked worker starts with matplotlib loaded; elsewhere starting one costs more than
+    the figures it would draw)."""
+    if requested is not None:
+        return max(1, requested)
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return 1
+    return min(2, os.cpu_count() or 1)
+
+
 def save_figures(
-    run: Run, folder: Path, progress: Callable[[int, int], None] | None = None
+    run: Run,
+    folder: Path,
+    progress: Callable[[int, int], None] | None = None,
+    *,
+    workers: int | None = None,
 ) -> list[Path]:
     """Write every figure of :data:`FIGURES` as ``folder/<stem>.png`` (folder created).
 
+    ``workers`` processes draw them (default: up to 2, see :func:`_workers`; 1 draws here).
     ``progress``, when given, is called as ``progress(done, total)`` after each figure.
-    Returns the written paths, in :data:`FIGURES` order.
+    Returns the written paths, in :data:`FIGURES` order. A figure that fails raises here.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for n, (stem, func) in enumerate(FIGURES.items(), start=1):
-        drawn = func(run)
-        first = drawn[0] if isinstance(drawn, list) else drawn
-        fig = first.figure
-        if not isinstance(fig, Figure):  # drawn into a SubFigure: save the whole figure
-            fig = fig.figure
-        path = folder / f"{stem}.png"
-        # Constrained layout trims the 2-D figures; a 3-D box leaves margins only "tight" cuts.
-        tight = "tight" if stem == "trajectories_3d" else None
-        fig.savefig(path, dpi=ps.DPI, bbox_inches=tight, pad_inches=0.15)
-        fig.clear()  # no pyplot registry holds it: clearing frees the artists right away
-        paths.append(path)
-        if progress is not None:
-            progress(n, len(FIGURES))
+    paths = [folder / f"{stem}.png" for stem in FIGURES]
+    total = len(FIGURES)
+    n_workers = min(_workers(workers), total)
+    if n_workers == 1:
+        for n, (stem, path) in enumerate(zip(FIGURES, paths, strict=True), start=1):
+            _save_one(run, stem, path)
+            if progress is not None:
+                progress(n, total)
+        return paths
+    ctx = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx) as pool:
+        jobs = [pool.submit(_save_one, run, stem, path)
+                for stem, path in zip(FIGURES, paths, strict=True)]  # fmt: skip
+        for n, job in enumerate(as_completed(jobs), start=1):
+            job.result()
+            if progress is not None:
+                progress(n, total)
     return paths
