@@ -51,6 +51,9 @@ Index = NDArray[np.int64]
 
 #: Samples per compiled call: between two calls the progress callback runs.
 CHUNK = 500
+#: Batches of fewer members run on one thread: a parallel region waits at its end for every
+#: thread, and on a shared machine a descheduled one costs a scheduler slice (~10 ms) per call.
+PARALLEL_MEMBERS = 8
 
 # columns of the float totals ``tot_f`` (B, 12)
 F_ACC_SUM, F_ACC_MAX, F_SPD_MIN, F_SPD_MAX, F_POS_MAX, F_VEL_MAX = 0, 1, 2, 3, 4, 5
@@ -80,7 +83,7 @@ def _nan_min(best: float, x: float) -> float:
     return x if (x < best or x != x) else best
 
 
-@jit()
+@jit(inline=True)
 def _measure(
     b: int, k: int, p: Array, v: Array, p_l: Array, o: Array, v_l: Array, u: Array,
     clear: Array, min_sep: Array, chi: Mask, sc: Array, uav_mask: Mask, run_len: Index,
@@ -231,6 +234,25 @@ def _chunk(
                 r_ec)  # fmt: skip
 
 
+@jit()
+def _chunk_serial(
+    k_lo: int, k_hi: int, steps_each: Index, slot: Index, p: Array, v: Array, p_l: Array,
+    o_prev: Array, o_leader: Array, o_world: Array, chi: Mask, e_c: Array, v_l: Array,
+    u: Array, clear: Array, min_sep: Array, sc: Array, frame: Array, v_shape: Array,
+    single_file: Array, uav_mask: Mask, centers: Array, radii: Array, mask: Mask,
+    m_real: Index, lam: Array, e_th: Array, e_scale: Array, run_len: Index, need: Index,
+    tot_f: Array, tot_i: Index, mode_series: Mask, pos_series: Array, r_p: Array,
+    r_v: Array, r_u: Array, r_o: Array, r_pl: Array, r_vl: Array, r_mode: Mask, r_ec: Array,
+) -> None:  # fmt: skip
+    """:func:`_member` for every member, one after the other (small batches)."""
+    for b in range(p.shape[0]):
+        _member(b, k_lo, k_hi, steps_each, slot, p, v, p_l, o_prev, o_leader, o_world, chi,
+                e_c, v_l, u, clear, min_sep, sc, frame, v_shape, single_file, uav_mask,
+                centers, radii, mask, m_real, lam, e_th, e_scale, run_len, need, tot_f,
+                tot_i, mode_series, pos_series, r_p, r_v, r_u, r_o, r_pl, r_vl, r_mode,
+                r_ec)  # fmt: skip
+
+
 @dataclass(frozen=True)
 class FusedTotals:
     """What the kernel hands back for the measures: ``tot_f`` ``(B, N_F)``, ``tot_i``
@@ -308,9 +330,10 @@ def run_fused(
         record["leader_position"], record["leader_velocity"], record["mode"],
         record["centre_error"],
     )  # fmt: skip
+    kernel = _chunk if B >= PARALLEL_MEMBERS and numba.get_num_threads() > 1 else _chunk_serial
     for k_lo in range(0, K + 1, CHUNK):
         k_hi = min(K + 1, k_lo + CHUNK)
-        _chunk(k_lo, k_hi, *args)
+        kernel(k_lo, k_hi, *args)
         if callable(progress):
             progress(k_hi, K + 1)
     return _accumulator(P, totals)

@@ -350,35 +350,44 @@ class MetricsAccumulator:
         prev = np.concatenate((self.prev_mode[None, :], mode))
         changed = (prev[1:] != prev[:-1]) & live
         self.switches += np.count_nonzero(changed, axis=0)
-        busy = changed.any(axis=1)
-        for row in range(len(k)):  # rows with an edge or a pending recovery only
-            pending = self.recover_from >= 0
-            if not busy[row] and not pending.any():
-                continue
-            kk = int(k[row])
-            back = pending & live[row] & in_slot[row] & ~changed[row] & ~mode[row]
-            for b in np.flatnonzero(back):
-                self.recoveries[b].append((kk - int(self.recover_from[b])) * float(self.dt[b]))
-                self.recover_from[b] = -1
-            for b in np.flatnonzero(changed[row]):  # rare: edges only
-                dt = float(self.dt[b])
-                if self.last_switch[b] >= 0 and (kk - self.last_switch[b]) * dt < CHATTER_GAP:
-                    self.chatter[b] += 1
-                self.last_switch[b] = kk
-                if mode[row, b]:
-                    self.window_on[b] = kk
-                    if self.recover_from[b] >= 0:  # the next window began first
-                        self.recoveries[b].append(None)
+        busy = np.flatnonzero(changed.any(axis=0) | (self.recover_from >= 0))
+        back_ok = in_slot & live & ~mode  # rows that end a pending recovery (edge rows aside)
+        t_len = len(k)
+        for b in busy:  # members with an edge in this chunk or a recovery pending: rare
+            dt = float(self.dt[b])
+            start = 0
+            for row in [*np.flatnonzero(changed[:, b]).tolist(), t_len]:
+                if self.recover_from[b] >= 0 and row > start:
+                    hits = np.flatnonzero(back_ok[start:row, b])
+                    if hits.size:
+                        kk = int(k[start + hits[0]])
+                        self.recoveries[b].append((kk - int(self.recover_from[b])) * dt)
                         self.recover_from[b] = -1
-                else:
-                    on = self.window_on[b]
-                    self.windows[b].append([on * dt, kk * dt])  # type: ignore[operator]
-                    self.window_on[b] = None
-                    if in_slot[row, b]:
-                        self.recoveries[b].append(0.0)
-                    else:
-                        self.recover_from[b] = kk
+                if row == t_len:
+                    break
+                self._edge(int(b), int(k[row]), bool(mode[row, b]), bool(in_slot[row, b]))
+                start = row + 1
         self.prev_mode = mode[-1].copy()
+
+    def _edge(self, b: int, kk: int, on: bool, in_slot: bool) -> None:
+        """Member ``b`` switches at sample ``kk`` into single file (``on``) or out of it."""
+        dt = float(self.dt[b])
+        if self.last_switch[b] >= 0 and (kk - self.last_switch[b]) * dt < CHATTER_GAP:
+            self.chatter[b] += 1
+        self.last_switch[b] = kk
+        if on:
+            self.window_on[b] = kk
+            if self.recover_from[b] >= 0:  # the next window began first
+                self.recoveries[b].append(None)
+                self.recover_from[b] = -1
+            return
+        on_at = self.window_on[b]
+        self.windows[b].append([on_at * dt, kk * dt])  # type: ignore[operator]
+        self.window_on[b] = None
+        if in_slot:
+            self.recoveries[b].append(0.0)
+        else:
+            self.recover_from[b] = kk
 
     def result(self, b: int) -> dict[str, Any]:
         """The measures of member ``b`` once its last sample ``K_b`` has been added."""
