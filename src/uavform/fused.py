@@ -64,6 +64,18 @@ I_CONTACTS, I_VIOL, I_STALLS, I_POS_LAST, I_VEL_LAST = 0, 1, 2, 3, 4
 N_I = 5
 
 
+def _inlined(func: Any) -> Any:
+    """The compiled backend's kernel ``func`` again, inlined into its caller in numba's IR:
+    the hot loop then passes no arrays through calls. The same Python source, so the same
+    numbers; not cached on its own (it lives on in the cached callers)."""
+    return numba.njit(inline="always", error_model="numpy")(func.py_func)
+
+
+_references = _inlined(references)
+_commands = _inlined(_members_all_pairs)
+_clip_update = _inlined(clip_update)
+
+
 def fits(P: BatchParams) -> bool:
     """Whether every member of ``P`` is small enough for the all-pairs fused kernel."""
     n_real = P.uav_mask.sum(axis=1)
@@ -182,14 +194,14 @@ def _member(
     dt = sc[b, S_DT]
     n = p.shape[1]
     for k in range(k_lo, min(k_hi, steps_each[b] + 1)):
-        references(b, b + 1, p, p_l, o_prev, sc, frame, v_shape, single_file, uav_mask,
+        _references(b, b + 1, p, p_l, o_prev, sc, frame, v_shape, single_file, uav_mask,
                    centers, radii, chi, o_leader, o_world, e_c)  # fmt: skip
         excess = e_c[b] - e_th[b]
         if excess < 0.0:  # np.maximum(0, x): NaN stays NaN
             excess = 0.0
         speed = sc[b, S_VREF] * math.exp(-lam[b] * excess / e_scale[b])
         v_l[b, 0], v_l[b, 1], v_l[b, 2] = speed * d0, speed * d1, speed * d2
-        _members_all_pairs(one, 0, 1, p, v, p_l, o_world, v_l, sc, frame, uav_mask, centers,
+        _commands(one, 0, 1, p, v, p_l, o_world, v_l, sc, frame, uav_mask, centers,
                            radii, mask, m_real, u, clear, min_sep)  # fmt: skip
         _measure(b, k, p, v, p_l, o_world, v_l, u, clear, min_sep, chi, sc, uav_mask, run_len,
                  need[b], tot_f, tot_i, mode_series, pos_series)  # fmt: skip
@@ -207,7 +219,7 @@ def _member(
             r_mode[s, b] = chi[b]
             r_ec[s, b] = e_c[b]
         if k < steps_each[b]:
-            clip_update(b, b + 1, 0, n, p, v, u, sc, frame, p, v)
+            _clip_update(b, b + 1, 0, n, p, v, u, sc, frame, p, v)
             for c in range(3):
                 p_l[b, c] = p_l[b, c] + v_l[b, c] * dt
         for i in range(n):
