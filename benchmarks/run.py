@@ -143,14 +143,18 @@ def numba_layer() -> str:
         return "none used"
 
 
-def best_time(fn: Callable[[], object], repeats: int, budget: float = 20.0) -> float:
-    """Best wall time of up to ``repeats`` calls of ``fn`` (fewer once ``budget`` s is spent)."""
-    times: list[float] = []
+def best_time(fn: Callable[[], object], repeats: int, budget: float = 20.0) -> tuple[float, float]:
+    """Best wall time of up to ``repeats`` calls of ``fn`` (fewer once ``budget`` s is spent),
+    and the CPU time (this process, every thread) of that call, s.
+
+    On a shared machine the wall time waits for the cores; the CPU time much less so.
+    """
+    times: list[tuple[float, float]] = []
     while len(times) < repeats:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-        if sum(times) > budget:
+        times.append((time.perf_counter() - t0, time.process_time() - c0))
+        if sum(t for t, _ in times) > budget:
             break
     return min(times)
 
@@ -212,7 +216,7 @@ class Bench:
         sc = uavform.load_scenario("paper")
         agent_steps = sc.formation.count * (sc.steps + 1)
         result = simulate_baseline(sc)
-        self.base_time = best_time(lambda: simulate_baseline(sc), max(1, self.s.repeats - 1))
+        self.base_time, _ = best_time(lambda: simulate_baseline(sc), max(1, self.s.repeats - 1))
         self.base_rate = agent_steps / self.base_time
         self.add(
             Row("paper", "baseline.py, wall time", "loops", self.base_time, "s", 1.0,
@@ -227,13 +231,13 @@ class Bench:
                     target="≤ 1e-9", result=pass_miss(diff <= 1e-9))
             )  # fmt: skip
         for b in self.usable:
-            t = best_time(lambda b=b: uavform.simulate(sc, backend=b), self.s.repeats)
+            t, cpu = best_time(lambda b=b: uavform.simulate(sc, backend=b), self.s.repeats)
             speedup = self.base_time / t
             self.add(
                 Row("paper", "simulate, wall time", b, t, "s", speedup,
                     target=f"≥ {TARGET_PAPER_SPEEDUP:g}× baseline",
                     result=pass_miss(speedup >= TARGET_PAPER_SPEEDUP),
-                    note=f"{agent_steps / t:,.0f} agent-steps/s")
+                    note=f"{agent_steps / t:,.0f} agent-steps/s; CPU {cpu:.3g} s")
             )  # fmt: skip
 
     # batch ---------------------------------------------------------------------------------
@@ -264,12 +268,13 @@ class Bench:
     def batch(self) -> None:
         members = self.batch_members(max(BATCH_SIZES))
         steps = members[0].steps + 1
-        warm = [m.with_overrides({"simulation.duration": m.simulation.dt}) for m in members[:2]]
+        # enough members for the threaded kernel too (the fused loop threads from 8 members on)
+        warm = [m.with_overrides({"simulation.duration": m.simulation.dt}) for m in members[:16]]
         for b in self.usable:
             simulate_batch(warm, metrics_only=True, backend=b)
             for size in BATCH_SIZES:
                 agent_steps = size * members[0].formation.count * steps
-                t = best_time(
+                t, cpu = best_time(
                     lambda size=size, b=b: simulate_batch(
                         members[:size], metrics_only=True, backend=b
                     ),
@@ -283,7 +288,9 @@ class Bench:
                         "agent-steps/s", self.ratio(rate),
                         target=f"≥ {TARGET_BATCH_RATE / 1e6:g} M/s" if judged else "",
                         result=pass_miss(rate >= TARGET_BATCH_RATE) if judged else "",
-                        note=f"{t:.3g} s for {size}×5 UAVs×{steps} samples")
+                        note=f"{t:.3g} s for {size}×5 UAVs×{steps} samples; CPU "
+                        f"{cpu:.3g} s ({agent_steps / cpu / 1e6:.3g} M per "
+                        "CPU-second)")
                 )  # fmt: skip
 
     # swarm ---------------------------------------------------------------------------------
@@ -310,7 +317,7 @@ class Bench:
                 warm = sc.with_overrides({"simulation.duration": sc.simulation.dt})
                 uavform.simulate(warm, backend=b, metrics_only=True)
                 samples = sc.steps + 1
-                t = best_time(
+                t, _ = best_time(
                     lambda sc=sc, b=b: uavform.simulate(sc, backend=b, metrics_only=True),
                     self.s.repeats if N <= 1_000 else 1,
                     budget=5.0,

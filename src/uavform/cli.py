@@ -19,6 +19,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from uavform.engine import simulate
+from uavform.figure_workers import FigureWorkers
 from uavform.folder import check_output_folder, rewrite_outputs, write_run_folder
 from uavform.metrics import METRIC_DESCRIPTIONS
 from uavform.run import RunFolderError
@@ -165,16 +166,19 @@ def run(
         check_output_folder(folder)
     except RunFolderError as exc:
         raise _InputError([f"error: --out: {exc}"]) from None
-    with _progress(f"simulating {sc.name}") as bar:
-        result = simulate(
-            sc,
-            progress=bar,
-            record_every=record_every,
-            metrics_only=metrics_only,
-            backend=backend,  # type: ignore[arg-type]
-        )
-    with _progress("writing run folder and figures") as bar:
-        write_run_folder(result, folder, figures=not (no_figures or metrics_only), progress=bar)
+    figures = not (no_figures or metrics_only)
+    # the figure workers load matplotlib while this process simulates
+    with FigureWorkers(None if figures else 1) as workers:
+        with _progress(f"simulating {sc.name}") as bar:
+            result = simulate(
+                sc,
+                progress=bar,
+                record_every=record_every,
+                metrics_only=metrics_only,
+                backend=backend,  # type: ignore[arg-type]
+            )
+        with _progress("writing run folder and figures") as bar:
+            write_run_folder(result, folder, figures=figures, progress=bar, workers=workers)
     metrics = result.metrics()
     table = Table(title=f"{sc.name}: {sc.steps + 1} samples × {sc.formation.count} UAVs")
     table.add_column("measure")

@@ -17,7 +17,7 @@ from typing import Any
 
 import pyarrow.parquet as pq
 
-from uavform.plots import save_figures
+from uavform.figure_workers import FigureWorkers
 from uavform.report import render_report
 from uavform.run import Run, RunFolderError, load_run
 from uavform.scenario import dump_scenario
@@ -58,8 +58,16 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
     path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
 
 
-def _write_derived(run: Run, folder: Path, figures: bool, progress: Progress | None) -> None:
-    """metrics.json, report.md and figures/: everything computed from the recorded run."""
+def _write_derived(
+    run: Run,
+    folder: Path,
+    figures: bool,
+    progress: Progress | None,
+    workers: FigureWorkers | None = None,
+) -> None:
+    """metrics.json, report.md and figures/: everything computed from the recorded run.
+
+    ``workers`` draw the figures (default: a pool made here, see :class:`FigureWorkers`)."""
     figures = figures and len(run.t) > 0  # a metrics-only run has no samples to draw
     metrics = run.metrics()
     _write_json(folder / "metrics.json", metrics)
@@ -67,8 +75,11 @@ def _write_derived(run: Run, folder: Path, figures: bool, progress: Progress | N
         render_report(run, metrics, figures=figures), encoding="utf-8"
     )
     if figures:
-        (folder / "figures").mkdir(exist_ok=True)
-        save_figures(run, folder / "figures", progress=progress)
+        if workers is not None:
+            workers.draw(run, folder / "figures", progress)
+        else:
+            with FigureWorkers() as pool:
+                pool.draw(run, folder / "figures", progress)
 
 
 def _swap_into_place(tmp: Path, path: Path) -> None:
@@ -82,11 +93,17 @@ def _swap_into_place(tmp: Path, path: Path) -> None:
 
 
 def write_run_folder(
-    run: Run, path: Path, *, figures: bool = True, progress: Progress | None = None
+    run: Run,
+    path: Path,
+    *,
+    figures: bool = True,
+    progress: Progress | None = None,
+    workers: FigureWorkers | None = None,
 ) -> Path:
     """Write the complete run folder (SPEC §3) for ``run`` at ``path``, atomically.
 
-    ``progress(done, total)`` is called as figures are drawn. Returns ``path``. Raises
+    ``progress(done, total)`` is called as figures are drawn, by ``workers`` when given (start
+    them before simulating: they load matplotlib meanwhile). Returns ``path``. Raises
     :class:`RunFolderError` (and writes nothing) when ``path`` may not be replaced.
     """
     check_output_folder(path)
@@ -95,7 +112,7 @@ def write_run_folder(
     try:
         (tmp / "scenario.toml").write_text(dump_scenario(run.scenario), encoding="utf-8")
         pq.write_table(run.to_table(), tmp / "trajectory.parquet")
-        _write_derived(run, tmp, figures, progress)
+        _write_derived(run, tmp, figures, progress, workers)
         _swap_into_place(tmp, path)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

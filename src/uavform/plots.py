@@ -9,10 +9,7 @@ Distances are in m, speeds in m/s, times in s; UAV ``i`` has the same colour in 
 
 from __future__ import annotations
 
-import multiprocessing
-import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,6 +37,7 @@ __all__ = [
     "plot_trajectories_3d",
     "plot_trajectories_xy",
     "plot_velocity_error",
+    "save_figure",
     "save_figures",
     "snapshot_times",
 ]
@@ -486,8 +484,8 @@ FIGURES: dict[str, Callable[..., Any]] = {
 }
 
 
-def _save_one(run: Run, stem: str, path: Path) -> Path:
-    """Draw figure ``stem`` of :data:`FIGURES` and write it to ``path`` (PNG)."""
+def save_figure(run: Run, stem: str, path: Path) -> Path:
+    """Draw figure ``stem`` of :data:`FIGURES` and write it to ``path`` (PNG); returns it."""
     drawn = FIGURES[stem](run)
     first = drawn[0] if isinstance(drawn, list) else drawn
     fig = first.figure
@@ -500,17 +498,6 @@ def _save_one(run: Run, stem: str, path: Path) -> Path:
     return path
 
 
-def _workers(requested: int | None) -> int:
-    """Processes to draw with: ``requested``, or one per core up to 2 where ``fork`` exists
-    (a forked worker starts with matplotlib loaded; elsewhere starting one costs more than
-    the figures it would draw)."""
-    if requested is not None:
-        return max(1, requested)
-    if "fork" not in multiprocessing.get_all_start_methods():
-        return 1
-    return min(2, os.cpu_count() or 1)
-
-
 def save_figures(
     run: Run,
     folder: Path,
@@ -520,27 +507,12 @@ def save_figures(
 ) -> list[Path]:
     """Write every figure of :data:`FIGURES` as ``folder/<stem>.png`` (folder created).
 
-    ``workers`` processes draw them (default: up to 2, see :func:`_workers`; 1 draws here).
-    ``progress``, when given, is called as ``progress(done, total)`` after each figure.
-    Returns the written paths, in :data:`FIGURES` order. A figure that fails raises here.
+    ``workers`` processes draw them (default: up to 2 where ``fork`` exists, see
+    :class:`uavform.figure_workers.FigureWorkers`; 1 draws here). ``progress``, when given,
+    is called as ``progress(done, total)`` after each figure. Returns the written paths, in
+    :data:`FIGURES` order. A figure that fails raises here.
     """
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    paths = [folder / f"{stem}.png" for stem in FIGURES]
-    total = len(FIGURES)
-    n_workers = min(_workers(workers), total)
-    if n_workers == 1:
-        for n, (stem, path) in enumerate(zip(FIGURES, paths, strict=True), start=1):
-            _save_one(run, stem, path)
-            if progress is not None:
-                progress(n, total)
-        return paths
-    ctx = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx) as pool:
-        jobs = [pool.submit(_save_one, run, stem, path)
-                for stem, path in zip(FIGURES, paths, strict=True)]  # fmt: skip
-        for n, job in enumerate(as_completed(jobs), start=1):
-            job.result()
-            if progress is not None:
-                progress(n, total)
-    return paths
+    from uavform.figure_workers import FigureWorkers
+
+    with FigureWorkers(workers) as pool:
+        return pool.draw(run, folder, progress)
