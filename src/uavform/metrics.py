@@ -351,14 +351,17 @@ class MetricsAccumulator:
         changed = (prev[1:] != prev[:-1]) & live
         self.switches += np.count_nonzero(changed, axis=0)
         busy = np.flatnonzero(changed.any(axis=0) | (self.recover_from >= 0))
-        back_ok = in_slot & live & ~mode  # rows that end a pending recovery (edge rows aside)
+        # member-major copies of the busy columns: rows that end a pending recovery (edge rows
+        # aside) and the edges
+        back_ok = np.ascontiguousarray((in_slot & live & ~mode)[:, busy].T)
+        edges = np.ascontiguousarray(changed[:, busy].T)
         t_len = len(k)
-        for b in busy:  # members with an edge in this chunk or a recovery pending: rare
+        for col, b in enumerate(busy):  # members with an edge or a pending recovery: few
             dt = float(self.dt[b])
             start = 0
-            for row in [*np.flatnonzero(changed[:, b]).tolist(), t_len]:
+            for row in [*np.flatnonzero(edges[col]).tolist(), t_len]:
                 if self.recover_from[b] >= 0 and row > start:
-                    hits = np.flatnonzero(back_ok[start:row, b])
+                    hits = np.flatnonzero(back_ok[col, start:row])
                     if hits.size:
                         kk = int(k[start + hits[0]])
                         self.recoveries[b].append((kk - int(self.recover_from[b])) * dt)
