@@ -19,6 +19,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from uavform.disturbed import Disturbed
 from uavform.geometry import offsets_to_world
 from uavform.metrics import MetricsAccumulator
 from uavform.params import BatchParams
@@ -51,6 +52,8 @@ AUTO_NUMBA_AGENTS = 64
 
 
 def _backend(name: str, params: BatchParams) -> ModuleType:
+    if name in BACKENDS and not params.undisturbed:  # issue 8: only the numpy path has them
+        return importlib.import_module(BACKENDS["numpy"])
     if name == "auto":
         if params.batch * params.count < AUTO_NUMBA_AGENTS:
             return importlib.import_module(BACKENDS["numpy"])
@@ -70,6 +73,7 @@ class Recording:
     ``steps`` ``(S,)``: the sample indices ``k`` recorded. UAV arrays ``(S, B, N, 3)``, leader
     arrays ``(S, B, 3)``, ``mode`` (χ) and ``centre_error`` (m) ``(S, B)``. Units SI. ``every``
     is the recording stride; ``metrics`` holds the measures of every sample.
+    ``disturbance`` holds what a disturbed batch records beside the true state (else ``None``).
     """
 
     steps: NDArray[np.int64]
@@ -83,6 +87,7 @@ class Recording:
     mode: NDArray[np.bool_]
     centre_error: Array
     metrics: MetricsAccumulator
+    disturbance: Disturbed | None = None
 
 
 def _recorded_steps(params: BatchParams, every: int, record: bool) -> NDArray[np.int64]:
@@ -103,7 +108,9 @@ def run_batch(
     """Run SPEC §1 for every member of ``params``, ``k = 0 … K_b``.
 
     Records the samples ``k`` with ``k % every == 0`` and each member's last sample ``K_b``
-    (none when ``record`` is false); the measures always come from every sample.
+    (none when ``record`` is false); the measures always come from every sample. A batch
+    with ``[disturbances]`` runs the numpy path of :mod:`uavform.disturbed`, whatever
+    ``backend`` says (the compiled kernels implement plain SPEC §1 only).
     """
     if every < 1:
         raise ValueError(f"`every` must be >= 1 (got {every})")
@@ -113,6 +120,7 @@ def run_batch(
     steps = _recorded_steps(P, every, record)
     slot = {int(k): i for i, k in enumerate(steps)}
     S = len(steps)
+    dist = None if P.undisturbed else Disturbed(P, S)  # issue 8
     rec = Recording(
         steps=steps,
         every=every,
@@ -125,20 +133,25 @@ def run_batch(
         mode=np.empty((S, B), dtype=bool),
         centre_error=np.empty((S, B)),
         metrics=MetricsAccumulator(P.dt, P.steps_each, P.uav_mask),
+        disturbance=dist,
     )
     p_l = P.start.copy()
     p = p_l[:, None, :] + offsets_to_world(P.v_shape, P.d_f, P.d_r, P.d_u)
     v = np.broadcast_to(P.v_ref[:, None, None] * P.d_f[:, None, :], (B, N, 3)).copy()
     o_prev = P.v_shape
     for k in range(K + 1):
-        s = step.sample(P, p, v, p_l, o_prev)
+        s = step.sample(P, p, v, p_l, o_prev) if dist is None else dist.sample(k, p, v, p_l, o_prev)
         desired = p_l[:, None, :] + s.offset
+        pos_err = np.linalg.norm(p - desired, axis=-1)[None]
+        vel_err = np.linalg.norm(v - s.leader_velocity[:, None, :], axis=-1)[None]
+        if dist is not None:
+            pos_err, vel_err = dist.mask_measures(pos_err, vel_err)
         rec.metrics.update(
             k,
             np.linalg.norm(s.command, axis=-1)[None],
             np.linalg.norm(v, axis=-1)[None],
-            np.linalg.norm(p - desired, axis=-1)[None],
-            np.linalg.norm(v - s.leader_velocity[:, None, :], axis=-1)[None],
+            pos_err,
+            vel_err,
             s.mode[None],
             s.min_separation[None],
             s.clearance[None],
@@ -150,8 +163,13 @@ def run_batch(
             )  # fmt: skip
             rec.leader_position[i], rec.leader_velocity[i] = p_l, s.leader_velocity
             rec.mode[i], rec.centre_error[i] = s.mode, s.centre_error
+            if dist is not None:
+                dist.record(i)
         if k < K:
-            p, v, p_l = step.advance(P, p, v, p_l, s)
+            if dist is None:
+                p, v, p_l = step.advance(P, p, v, p_l, s)
+            else:
+                p, v, p_l = dist.advance(p, v, p_l, s)
         o_prev = s.offset_leader
         if progress is not None and (k % 250 == 0 or k == K):
             progress(k + 1, K + 1)
@@ -174,6 +192,9 @@ def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[R
 
         summary = rec.metrics.result(b)
         summary["duration"] = sc.simulation.duration
+        dist = rec.disturbance if sc.disturbances is not None and sc.disturbances.active else None
+        if dist is not None:
+            summary.update(dist.metrics.result(b))
         out.append(
             Run(
                 scenario=sc,
@@ -188,6 +209,7 @@ def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[R
                 centre_error=pick(rec.centre_error),
                 step=steps,
                 summary=summary,
+                disturbance=None if dist is None else dist.rec.pick(take, b, n),
             )
         )
     return out

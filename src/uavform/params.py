@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from uavform.disturbance_params import DisturbanceParams
 from uavform.geometry import leader_frame
 from uavform.scenario import Scenario
 
@@ -30,7 +31,8 @@ class BatchParams:
     ``single_file`` ``(B, N, 3)`` m in the leader frame (padding UAVs: zero offsets);
     ``uav_mask`` ``(B, N)``; obstacles ``centers`` ``(B, M, 3)`` m, ``radii`` ``(B, M)`` m and
     ``mask`` ``(B, M)``; every scalar gain or distance ``(B,)``; ``steps`` is ``K = max K_b``
-    and ``steps_each`` ``(B,)`` the members' own ``K_b``.
+    and ``steps_each`` ``(B,)`` the members' own ``K_b``. ``disturbances``: the members'
+    ``[disturbances]`` (``None`` when no member has one, see :attr:`undisturbed`).
     """
 
     dt: Array
@@ -62,6 +64,13 @@ class BatchParams:
     centers: Array
     radii: Array
     mask: NDArray[np.bool_]
+    disturbances: DisturbanceParams | None = None
+
+    @property
+    def undisturbed(self) -> bool:
+        """True when every disturbance option of every member is off: plain SPEC §1, which
+        any backend may run; otherwise only the numpy path can (see :mod:`uavform.disturbed`)."""
+        return self.disturbances is None
 
     @property
     def batch(self) -> int:
@@ -134,4 +143,5 @@ class BatchParams:
             centers=centers,
             radii=radii,
             mask=mask,
+            disturbances=DisturbanceParams.from_scenarios(scenarios),
         )

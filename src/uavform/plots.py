@@ -22,6 +22,7 @@ from matplotlib.ticker import MaxNLocator
 from uavform import plot_style as ps
 from uavform.metrics import clearance_series, position_errors, separation_series, velocity_errors
 from uavform.metrics import mode_windows as _mode_windows
+from uavform.plots_disturbances import plot_disturbances
 from uavform.run import Run
 
 __all__ = [
@@ -489,12 +490,16 @@ def save_figures(
     """Write every figure of :data:`FIGURES` as ``folder/<stem>.png`` (folder created).
 
     ``progress``, when given, is called as ``progress(done, total)`` after each figure.
-    Returns the written paths, in :data:`FIGURES` order.
+    Returns the written paths, in :data:`FIGURES` order (then ``disturbances`` for a run with
+    a disturbance trace).
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
-    for n, (stem, func) in enumerate(FIGURES.items(), start=1):
+    figures = dict(FIGURES)
+    if run.disturbance is not None:  # issue 8
+        figures["disturbances"] = plot_disturbances
+    for n, (stem, func) in enumerate(figures.items(), start=1):
         drawn = func(run)
         first = drawn[0] if isinstance(drawn, list) else drawn
         fig = first.figure
@@ -507,5 +512,5 @@ def save_figures(
         fig.clear()  # no pyplot registry holds it: clearing frees the artists right away
         paths.append(path)
         if progress is not None:
-            progress(n, len(FIGURES))
+            progress(n, len(figures))
     return paths

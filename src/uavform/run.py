@@ -17,6 +17,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
+from uavform.disturbance_record import TRACE_COLUMNS, DisturbanceTrace
 from uavform.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = ["TRAJECTORY_COLUMNS", "Run", "RunFolderError", "load_run"]
@@ -57,6 +58,8 @@ class Run:
             recorded every m-th sample only; derived from ``t`` when not given).
         summary: the measures computed on the fly from every sample, when the engine made
             them (``None``: :meth:`metrics` computes them from the recorded arrays).
+        disturbance: what the controllers saw and what acted on the UAVs, for a scenario with
+            ``[disturbances]`` (``None`` otherwise); written as extra Parquet columns.
     """
 
     scenario: Scenario
@@ -71,6 +74,7 @@ class Run:
     centre_error: Array
     step: NDArray[np.int64] = field(default=None)  # type: ignore[arg-type]
     summary: dict[str, Any] | None = None
+    disturbance: DisturbanceTrace | None = None
 
     def __post_init__(self) -> None:
         if self.step is None:
@@ -135,7 +139,11 @@ class Run:
                 cols[name] = rep(arr[:, i])
         cols["mode"] = rep(self.mode.astype(np.int8))
         cols["e_c"] = rep(self.centre_error)
-        return pa.table({name: cols[name] for name in TRAJECTORY_COLUMNS})
+        order = TRAJECTORY_COLUMNS
+        if self.disturbance is not None:  # issue 8: extra columns, only when present
+            cols.update(self.disturbance.columns())
+            order += TRACE_COLUMNS
+        return pa.table({name: cols[name] for name in order})
 
     @classmethod
     def from_table(
@@ -171,7 +179,20 @@ class Run:
             mode=col["mode"][::n].astype(bool),
             centre_error=np.ascontiguousarray(col["e_c"][::n], dtype=np.float64),
             summary=summary,
+            disturbance=_trace(table, n_t, n),
         )
+
+
+def _trace(table: pa.Table, n_t: int, n: int) -> DisturbanceTrace | None:
+    """The disturbance columns of ``table`` when it has them (all or none)."""
+    present = [c for c in TRACE_COLUMNS if c in table.column_names]
+    if not present:
+        return None
+    if len(present) != len(TRACE_COLUMNS):
+        missing = sorted(set(TRACE_COLUMNS) - set(present))
+        raise RunFolderError(f"trajectory.parquet lacks disturbance columns {missing}")
+    col = {c: table.column(c).to_numpy() for c in TRACE_COLUMNS}
+    return DisturbanceTrace.from_columns(col, n_t, n)
 
 
 def load_run(folder: str | Path) -> Run:

@@ -29,6 +29,7 @@ from pydantic import (
     model_validator,
 )
 
+from uavform.disturbance_options import Disturbances, disturbance_problems
 from uavform.formation import block_offsets, v_offsets
 
 __all__ = [
@@ -294,6 +295,7 @@ class Scenario(_Section):
     control: Control = Control()
     obstacles: tuple[Obstacle, ...] = ()
     reference: Reference | None = None
+    disturbances: Disturbances | None = None  # issue 8: absent = SPEC §1 exactly
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -301,6 +303,9 @@ class Scenario(_Section):
             self.simulation, self.leader, self.formation, self.control,
             list(enumerate(self.obstacles)),
         )  # fmt: skip
+        problems += disturbance_problems(
+            self.disturbances, self.formation.count, self.simulation.duration
+        )
         if problems:
             raise _CrossFieldError(problems)
         return self
