@@ -32,6 +32,7 @@ from uavform.forces import obstacle_clearance, obstacle_term
 from uavform.formation import restricted_space, smooth_offsets, target_offsets
 from uavform.geometry import clip_speed, min_pair_distance, offsets_to_world
 from uavform.leader import centre_error, leader_speed
+from uavform.metrics import SampleMeasures, UavReducer, close_pairs
 from uavform.params import BatchParams
 from uavform.perceived_terms import perceived_collision_term
 from uavform.perception import Perception, View
@@ -86,6 +87,7 @@ class Disturbed:
         self.failed = np.zeros((b, n), dtype=bool)
         self.removed = np.zeros((b, n), dtype=bool)
         self.applied = np.zeros((b, n, 3))
+        self.tracking = np.zeros((b, n, 3))
         self.wind_accel = np.zeros((b, n, 3))
         self.seen_separation = np.full(b, np.nan)
 
@@ -126,6 +128,7 @@ class Disturbed:
             + perceived_collision_term(own_p, seen, P.k_col, P.d_col, P.d_min, P.d_r, pairs)
         )
         u = np.where(active[..., None], u, 0.0)
+        self.tracking = np.where(active[..., None], track, 0.0)
         a = self.alpha[:, None, None] * u + (1.0 - self.alpha[:, None, None]) * self.accel
         self.applied = np.where(active[..., None], a, 0.0)
         wind = D.wind[:, None, :] + self.gust
@@ -177,10 +180,34 @@ class Disturbed:
         }
         self.metrics.update(k, values, self.seen_separation, clear)
 
-    def mask_measures(self, pos_err: Array, vel_err: Array) -> tuple[Array, Array]:
-        """Zero the tracking errors (m, m/s; ``(…, B, N)``) of failed UAVs: they track nothing."""
+    def measures(
+        self, reducer: UavReducer, p: Array, v: Array, desired: Array, s: Sample
+    ) -> SampleMeasures:
+        """The metrics' reductions of the current sample (``T = 1``), as the engine's plain
+        path makes them, but: the tracking term is the one the controllers computed (from
+        what they saw), a failed UAV's tracking errors are 0 (it tracks nothing, so it is no
+        stall either) and a removed UAV is in no pair. ``p`` m, ``v`` m/s, ``desired`` m:
+        ``(B, N, 3)``."""
+        P = self.P
         keep = ~self.failed
-        return np.where(keep, pos_err, 0.0), np.where(keep, vel_err, 0.0)
+        present = P.uav_mask & ~self.removed
+        close = np.zeros(P.batch, dtype=np.int64)
+        near = np.flatnonzero(s.min_separation < P.d_col)
+        if near.size:
+            close[near] = close_pairs(p[near], P.d_col[near], present[near])
+        pos_err = np.linalg.norm(p - desired, axis=-1)
+        vel_err = np.linalg.norm(v - s.leader_velocity[:, None, :], axis=-1)
+        return reducer.reduce(
+            np.linalg.norm(s.command, axis=-1)[None],
+            np.linalg.norm(self.tracking, axis=-1)[None],
+            np.linalg.norm(v, axis=-1)[None],
+            np.where(keep, pos_err, 0.0)[None],
+            np.where(keep, vel_err, 0.0)[None],
+            s.clearance[None],
+            s.min_separation[None],
+            close[None],
+            s.mode[None],
+        )
 
     def record(self, slot: int) -> None:
         """Store the current sample's disturbance arrays at recording slot ``slot``."""
