@@ -27,7 +27,7 @@ from uavform.leader import centre_error, leader_speed
 from uavform.params import BatchParams
 from uavform.run import TRAJECTORY_COLUMNS
 
-ARRAYS = [f.name for f in fields(Run) if f.name not in ("scenario", "summary")]
+ARRAYS = [f.name for f in fields(Run) if f.name not in ("scenario", "summary", "disturbance")]
 RTOL, ATOL = 1e-9, 1e-9
 
 

@@ -45,7 +45,7 @@ KERNEL_MODULES = (
     "uavform.numba_terms",
 )
 SAMPLE_FIELDS = [f.name for f in fields(step_numpy.Sample)]
-RUN_ARRAYS = [f.name for f in fields(Run) if f.name not in ("scenario", "summary")]
+RUN_ARRAYS = [f.name for f in fields(Run) if f.name not in ("scenario", "summary", "disturbance")]
 
 
 def assert_same(a: np.ndarray, b: np.ndarray, what: str) -> None:

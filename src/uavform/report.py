@@ -12,6 +12,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
+from uavform.disturbance_record import DISTURBANCE_METRICS
 from uavform.metrics import METRIC_DESCRIPTIONS
 
 if TYPE_CHECKING:
@@ -144,7 +145,8 @@ def _metrics_table(metrics: Mapping[str, Any]) -> list[str]:
         lines.append(f"| {name} | `{key}` | {format_value(key, metrics.get(key), unit)} |")
     for key in metrics:
         if key not in METRIC_DESCRIPTIONS:  # measures added later still get a row
-            lines.append(f"| {key} | `{key}` | {format_value(key, metrics[key])} |")
+            name, unit = DISTURBANCE_METRICS.get(key, (key, ""))
+            lines.append(f"| {name} | `{key}` | {format_value(key, metrics[key], unit)} |")
     return lines
 
 

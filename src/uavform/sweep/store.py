@@ -24,6 +24,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from uavform.disturbance_record import DISTURBANCE_METRICS
 from uavform.metrics import METRIC_DESCRIPTIONS
 
 __all__ = [
@@ -36,8 +37,10 @@ __all__ = [
     "read_sweep",
 ]
 
-#: Metric columns of ``runs``, in the order of :data:`METRIC_DESCRIPTIONS`.
-METRIC_COLUMNS: tuple[str, ...] = tuple(METRIC_DESCRIPTIONS)
+#: Metric columns of ``runs``, in the order of :data:`METRIC_DESCRIPTIONS`, then those a
+#: disturbed run adds (``NULL`` for a run without ``[disturbances]``).
+_DESCRIPTIONS = {**METRIC_DESCRIPTIONS, **DISTURBANCE_METRICS}
+METRIC_COLUMNS: tuple[str, ...] = tuple(_DESCRIPTIONS)
 
 #: Metrics whose values are lists; stored as JSON text.
 LIST_METRICS = frozenset({"single_file_windows", "recovery_times"})
@@ -64,7 +67,7 @@ class Outcome:
 def _metric_type(key: str) -> str:
     if key in LIST_METRICS:
         return "TEXT"
-    return "INTEGER" if METRIC_DESCRIPTIONS[key][1] == "count" else "REAL"
+    return "INTEGER" if _DESCRIPTIONS[key][1] in ("count", "index") else "REAL"
 
 
 def _q(name: str) -> str:
