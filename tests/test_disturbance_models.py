@@ -18,6 +18,7 @@ from uavform.engine import simulate
 from uavform.geometry import min_pair_distance, offsets_to_world
 from uavform.params import BatchParams
 from uavform.plots_disturbances import plot_disturbances
+from uavform.report import render_report
 from uavform.run import TRAJECTORY_COLUMNS, load_run
 
 ONE: dict[str, Any] = {
@@ -242,6 +243,8 @@ def test_the_disturbance_figure_draws_true_and_perceived_separation() -> None:
     np.testing.assert_array_equal(
         lines["as the controllers saw it"].get_ydata(), run.disturbance.perceived_separation
     )
+    report = render_report(run, run.metrics())
+    assert "figures/disturbances.png" in report and "perceived_min_separation" in report
     with pytest.raises(ValueError, match="no disturbance"):
         plot_disturbances(simulate(uavform.load_scenario("paper", {"simulation.duration": 0.5})))
 

@@ -71,6 +71,15 @@ FIGURE_CAPTIONS: dict[str, tuple[str, str]] = {
     ),
 }
 
+#: Title and caption of ``figures/disturbances.png``, drawn for a run with ``[disturbances]``.
+DISTURBANCE_CAPTION = (
+    "Disturbances: what the controllers saw",
+    "True minimum separation against the one the controllers saw, the error of each UAV's "
+    "view of its own position, the wind acceleration and the command against the applied "
+    "(lagged) acceleration; the failure, if any, is marked. The measures above are the true "
+    "ones; the perceived ones are listed beside them.",
+)
+
 #: Measures that are fractions of the run, shown as percentages.
 _FRACTIONS = {"v_shape_fraction", "single_file_fraction"}
 
@@ -225,4 +234,7 @@ def render_report(run: Run, metrics: Mapping[str, Any], *, figures: bool = True)
         out += ["", "## Figures", ""]
         for stem, (title, caption) in FIGURE_CAPTIONS.items():
             out += [f"### {title}", "", f"![{title}](figures/{stem}.png)", "", caption, ""]
+        if run.disturbance is not None:  # issue 8
+            title, caption = DISTURBANCE_CAPTION
+            out += [f"### {title}", "", f"![{title}](figures/disturbances.png)", "", caption, ""]
     return "\n".join(out).rstrip("\n") + "\n"
