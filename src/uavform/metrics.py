@@ -12,7 +12,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from uavform.forces import obstacle_clearance, tracking_term
 from uavform.geometry import min_pair_distance
@@ -196,6 +195,8 @@ def close_pairs(positions: Array, reach: Array, mask: NDArray[np.bool_]) -> NDAr
             diff = pts[iu[0]] - pts[iu[1]]
             out[b] = np.count_nonzero(np.sqrt(np.einsum("pi,pi->p", diff, diff)) < reach[b])
         else:
+            from scipy.spatial import cKDTree  # only for large formations: scipy loads slowly
+
             tree = cKDTree(pts)
             # query_pairs keeps distances ≤ r; the largest float below reach makes it "<"
             out[b] = len(tree.query_pairs(float(np.nextafter(reach[b], 0.0))))
@@ -331,9 +332,9 @@ class MetricsAccumulator:
             row = int(self.steps_each[b]) - k0
             self.sep["last"][b] = m.min_separation[row, b]
             self.pos_final[b] = m.pos_err_max[row, b]
-        self._modes(k, np.where(live, m.mode, False), live, m.pos_err_max < SETTLE_TOL)
+        self.modes(k, np.where(live, m.mode, False), live, m.pos_err_max < SETTLE_TOL)
 
-    def _modes(
+    def modes(
         self,
         k: NDArray[np.int64],
         mode: NDArray[np.bool_],
