@@ -287,8 +287,11 @@ def test_no_option_combination_gives_a_non_finite_value(
     assert run.disturbance is not None
     for name in TRACE_ARRAYS:
         arr = getattr(run.disturbance, name)
-        if name == "perceived_separation" and count < 2:
-            assert np.all(np.isnan(arr))  # no pair to measure
+        if name == "perceived_separation":
+            removed = fail is not None and fail[2] == "remove"
+            left = count - (run.disturbance.failed.sum(axis=1) if removed else 0)
+            assert np.all(np.isnan(arr[left < 2]))  # no pair left to measure
+            assert np.all(np.isfinite(arr[left >= 2])), name
         else:
             assert np.all(np.isfinite(arr)), name
     json.dumps(run.metrics(), allow_nan=False)  # every measure finite or null

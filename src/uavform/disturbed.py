@@ -77,7 +77,8 @@ class Disturbed:
             c = int(self.counts[i])
             self.gust[i, :c] = self.wind_rngs[i].standard_normal((c, 3)) * D.gust[i]
         lag = np.where(D.lag > 0.0, D.lag, 1.0)
-        self.alpha = np.where(D.lag > 0.0, -np.expm1(-P.dt / lag), 1.0)  # exact for ZOH input
+        with np.errstate(over="ignore"):  # τ_a ≪ Δt: Δt/τ_a → inf, α → 1 (no lag)
+            self.alpha = np.where(D.lag > 0.0, -np.expm1(-P.dt / lag), 1.0)  # exact, ZOH input
         self.accel = np.zeros((b, n, 3))  # the applied acceleration a(k−1); a(−1) = 0
         self.rec = DisturbanceRecording(recorded, b, n)
         self.metrics = DisturbanceMetrics(P.steps_each, P.dt, D.fail_uav, D.fail_step)

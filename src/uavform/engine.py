@@ -56,7 +56,7 @@ AUTO_NUMBA_AGENTS = 64
 
 
 def _backend(name: str, params: BatchParams) -> ModuleType:
-    if name in BACKENDS and not params.undisturbed:  # issue 8: only the numpy path has them
+    if (name == "auto" or name in BACKENDS) and not params.undisturbed:  # issue 8: numpy only
         return importlib.import_module(BACKENDS["numpy"])
     if name == "auto":
         try:
