@@ -21,7 +21,14 @@ from types import TracebackType
 from uavform.report import FIGURE_CAPTIONS
 from uavform.run import Run
 
-__all__ = ["FigureWorkers", "figure_worker_count"]
+__all__ = ["FigureWorkers", "figure_stems", "figure_worker_count"]
+
+
+def figure_stems(run: Run) -> list[str]:
+    """The figures drawn for ``run``: those of SPEC §3 (:data:`uavform.plots.FIGURES`, whose
+    captions :data:`~uavform.report.FIGURE_CAPTIONS` lists in the same order), then
+    ``disturbances`` when ``run`` has a disturbance trace."""
+    return [*FIGURE_CAPTIONS, *(["disturbances"] if run.disturbance is not None else [])]
 
 
 def figure_worker_count(requested: int | None = None) -> int:
@@ -79,11 +86,11 @@ class FigureWorkers:
         self, run: Run, folder: Path, progress: Callable[[int, int], None] | None = None
     ) -> list[Path]:
         """Write every figure of ``run`` as ``folder/<stem>.png`` (folder created); returns
-        the paths in :data:`uavform.plots.FIGURES` order. ``progress(done, total)`` is called
+        the paths in :func:`figure_stems` order. ``progress(done, total)`` is called
         after each figure. A figure that fails raises here."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        stems = list(FIGURE_CAPTIONS)
+        stems = figure_stems(run)
         paths = [folder / f"{stem}.png" for stem in stems]
         if self._pool is None:
             for n, (stem, path) in enumerate(zip(stems, paths, strict=True), start=1):

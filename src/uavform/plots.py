@@ -22,6 +22,7 @@ from matplotlib.ticker import MaxNLocator
 from uavform import plot_style as ps
 from uavform.metrics import clearance_series, position_errors, separation_series, velocity_errors
 from uavform.metrics import mode_windows as _mode_windows
+from uavform.plots_disturbances import plot_disturbances
 from uavform.run import Run
 
 __all__ = [
@@ -484,9 +485,14 @@ FIGURES: dict[str, Callable[..., Any]] = {
 }
 
 
+def _figure(stem: str) -> Callable[..., Any]:
+    return plot_disturbances if stem == "disturbances" else FIGURES[stem]
+
+
 def save_figure(run: Run, stem: str, path: Path) -> Path:
-    """Draw figure ``stem`` of :data:`FIGURES` and write it to ``path`` (PNG); returns it."""
-    drawn = FIGURES[stem](run)
+    """Draw figure ``stem`` (see :func:`uavform.figure_workers.figure_stems`) into ``path``
+    (PNG); returns ``path``."""
+    drawn = _figure(stem)(run)
     first = drawn[0] if isinstance(drawn, list) else drawn
     fig = first.figure
     if not isinstance(fig, Figure):  # drawn into a SubFigure: save the whole figure
@@ -505,12 +511,13 @@ def save_figures(
     *,
     workers: int | None = None,
 ) -> list[Path]:
-    """Write every figure of :data:`FIGURES` as ``folder/<stem>.png`` (folder created).
+    """Write every figure of ``run`` (:func:`~uavform.figure_workers.figure_stems`) as
+    ``folder/<stem>.png`` (folder created).
 
     ``workers`` processes draw them (default: up to 2 where ``fork`` exists, see
     :class:`uavform.figure_workers.FigureWorkers`; 1 draws here). ``progress``, when given,
     is called as ``progress(done, total)`` after each figure. Returns the written paths, in
-    :data:`FIGURES` order. A figure that fails raises here.
+    :func:`~uavform.figure_workers.figure_stems` order. A figure that fails raises here.
     """
     from uavform.figure_workers import FigureWorkers
 
