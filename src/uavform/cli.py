@@ -18,10 +18,12 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from uavform.animate import FORMATS, VIEWS, AnimationError, write_animation
 from uavform.engine import simulate
 from uavform.folder import check_output_folder, rewrite_outputs, write_run_folder
 from uavform.metrics import METRIC_DESCRIPTIONS
-from uavform.run import RunFolderError
+from uavform.replay import REPLAY_FILE, ReplayError, write_replay
+from uavform.run import Run, RunFolderError, load_run
 from uavform.scenario import (
     Scenario,
     ScenarioError,
@@ -125,6 +127,7 @@ def app() -> None:
 )
 @click.option("--set", "sets", multiple=True, metavar="SECTION.KEY=VALUE", help=_SET_HELP)
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures (faster).")
+@click.option("--no-replay", is_flag=True, help="Skip replay.html, the interactive replay page.")
 @click.option(
     "--record-every",
     type=click.IntRange(min=1),
@@ -153,12 +156,13 @@ def run(
     out: Path | None,
     sets: tuple[str, ...],
     no_figures: bool,
+    no_replay: bool,
     record_every: int,
     metrics_only: bool,
     backend: str,
 ) -> None:
     """Simulate SCENARIO (a built-in name or a TOML path; default: paper) and write its run
-    folder: scenario.toml, trajectory.parquet, metrics.json, report.md, figures/."""
+    folder: scenario.toml, trajectory.parquet, metrics.json, report.md, figures/, replay.html."""
     sc = _load(scenario, sets)
     folder = out if out is not None else Path("runs") / sc.name
     try:
@@ -174,7 +178,13 @@ def run(
             backend=backend,  # type: ignore[arg-type]
         )
     with _progress("writing run folder and figures") as bar:
-        write_run_folder(result, folder, figures=not (no_figures or metrics_only), progress=bar)
+        write_run_folder(
+            result,
+            folder,
+            figures=not (no_figures or metrics_only),
+            replay=not (no_replay or metrics_only),
+            progress=bar,
+        )
     metrics = result.metrics()
     table = Table(title=f"{sc.name}: {sc.steps + 1} samples × {sc.formation.count} UAVs")
     table.add_column("measure")
@@ -185,7 +195,8 @@ def run(
         table.add_row(name, _fmt(metrics[key]), unit)
     console = Console(highlight=False)
     console.print(table)
-    console.print(f"wrote {folder}/ (report: {folder / 'report.md'})")
+    page = f", replay: {folder / REPLAY_FILE}" if (folder / REPLAY_FILE).is_file() else ""
+    console.print(f"wrote {folder}/ (report: {folder / 'report.md'}{page})")
 
 
 @app.command()
@@ -224,6 +235,95 @@ def report(run_dir: Path, no_figures: bool) -> None:
         ) from None
     drew = not no_figures and len(redrawn.t) > 0
     click.echo(f"rewrote {run_dir}/report.md" + (" and figures/" if drew else ""))
+
+
+def _saved_run(run_dir: Path) -> Run:
+    try:
+        return load_run(run_dir)
+    except RunFolderError as exc:
+        raise _InputError(
+            [
+                line if line.startswith("error:") else f"error: {line}"
+                for line in str(exc).splitlines()
+            ]
+        ) from None
+
+
+@app.command()
+@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path, dir_okay=False),
+    help=f"Page to write (default: RUN_DIR/{REPLAY_FILE}).",
+)
+def replay(run_dir: Path, out: Path | None) -> None:
+    """Write the interactive replay page of RUN_DIR again (one offline HTML file)."""
+    run = _saved_run(run_dir)
+    try:
+        path = write_replay(run, out if out is not None else run_dir / REPLAY_FILE)
+    except (ReplayError, ValueError) as exc:
+        raise _InputError([f"error: {run_dir}: {exc}"]) from None
+    click.echo(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
+
+
+@app.command()
+@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice(FORMATS),
+    help="gif (Pillow) or mp4 (needs ffmpeg: the [video] extra). Default: from --out, else gif.",
+)
+@click.option("--view", type=click.Choice(VIEWS), default="top", show_default=True)
+@click.option("--fps", type=click.IntRange(1, 60), default=12, show_default=True)
+@click.option(
+    "--speed",
+    type=click.FloatRange(min=0, min_open=True, max=1000),
+    default=2.0,
+    show_default=True,
+    help="Simulated seconds per second of animation.",
+)
+@click.option(
+    "--follow/--whole",
+    default=True,
+    show_default=True,
+    help="A window that moves with the leader, or the whole run at once.",
+)
+@click.option("--dpi", type=click.IntRange(30, 300), default=100, show_default=True)
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path, dir_okay=False),
+    help="File to write (default: RUN_DIR/animation_<view>.<format>).",
+)
+def animate(
+    run_dir: Path,
+    fmt: str | None,
+    view: str,
+    fps: int,
+    speed: float,
+    follow: bool,
+    dpi: int,
+    out: Path | None,
+) -> None:
+    """Animate RUN_DIR as a GIF or MP4 (matplotlib), for slides and papers."""
+    if out is not None:
+        suffix = out.suffix.lower().lstrip(".")
+        fmt = fmt or (suffix if suffix in FORMATS else None)
+        if fmt is None or suffix != fmt:
+            want = f".{fmt}" if fmt else " or ".join(f".{f}" for f in FORMATS)
+            raise click.BadParameter(f"{str(out)!r} must end in {want}", param_hint="'--out'")
+    fmt = fmt or "gif"
+    run = _saved_run(run_dir)
+    path = out if out is not None else run_dir / f"animation_{view}.{fmt}"
+    try:
+        with _progress(f"animating {run.scenario.name}") as bar:
+            write_animation(
+                run, path, fmt=fmt, view=view, fps=fps, speed=speed,  # type: ignore[arg-type]
+                follow=follow, dpi=dpi, progress=bar,
+            )  # fmt: skip
+    except AnimationError as exc:
+        raise _InputError([f"error: {exc}"]) from None
+    click.echo(f"wrote {path}")
 
 
 app.add_command(sweep)  # the sweep commands live in their package, uavform.sweep.commands

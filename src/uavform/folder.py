@@ -18,6 +18,7 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from uavform.plots import save_figures
+from uavform.replay import REPLAY_FILE, write_replay
 from uavform.report import render_report
 from uavform.run import Run, RunFolderError, load_run
 from uavform.scenario import dump_scenario
@@ -58,11 +59,15 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
     path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
 
 
-def _write_derived(run: Run, folder: Path, figures: bool, progress: Progress | None) -> None:
-    """metrics.json, report.md and figures/: everything computed from the recorded run."""
+def _write_derived(
+    run: Run, folder: Path, figures: bool, progress: Progress | None, replay: bool = False
+) -> None:
+    """metrics.json, report.md, figures/ and replay.html: everything computed from the run."""
     figures = figures and len(run.t) > 0  # a metrics-only run has no samples to draw
     metrics = run.metrics()
     _write_json(folder / "metrics.json", metrics)
+    if replay and len(run.t) > 0:
+        write_replay(run, folder / REPLAY_FILE, metrics)
     (folder / "report.md").write_text(
         render_report(run, metrics, figures=figures), encoding="utf-8"
     )
@@ -82,11 +87,17 @@ def _swap_into_place(tmp: Path, path: Path) -> None:
 
 
 def write_run_folder(
-    run: Run, path: Path, *, figures: bool = True, progress: Progress | None = None
+    run: Run,
+    path: Path,
+    *,
+    figures: bool = True,
+    replay: bool = True,
+    progress: Progress | None = None,
 ) -> Path:
     """Write the complete run folder (SPEC §3) for ``run`` at ``path``, atomically.
 
-    ``progress(done, total)`` is called as figures are drawn. Returns ``path``. Raises
+    ``figures`` draws ``figures/``; ``replay`` writes ``replay.html`` (both need recorded
+    samples). ``progress(done, total)`` is called as figures are drawn. Returns ``path``. Raises
     :class:`RunFolderError` (and writes nothing) when ``path`` may not be replaced.
     """
     check_output_folder(path)
@@ -95,7 +106,7 @@ def write_run_folder(
     try:
         (tmp / "scenario.toml").write_text(dump_scenario(run.scenario), encoding="utf-8")
         pq.write_table(run.to_table(), tmp / "trajectory.parquet")
-        _write_derived(run, tmp, figures, progress)
+        _write_derived(run, tmp, figures, progress, replay)
         _swap_into_place(tmp, path)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 __all__ = [
     "DPI",
     "LEADER_COLOR",
+    "MODE_LINE_COLOR",
     "OBSTACLE_EDGE",
     "OBSTACLE_FACE",
     "SINGLE_FILE_COLOR",
@@ -53,6 +54,8 @@ LEADER_COLOR = "#222222"
 OBSTACLE_FACE = "#b0b0b0"
 OBSTACLE_EDGE = "#505050"
 SINGLE_FILE_COLOR = "#f4a261"
+#: The mode line of the mode figure; the replay page colours the V-shape with it.
+MODE_LINE_COLOR = "#1d3557"
 _SINGLE_FILE_ALPHA = 0.22
 
 

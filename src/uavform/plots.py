@@ -347,7 +347,9 @@ def plot_mode(run: Run, ax: Axes | None = None) -> Axes:
     """
     ax = ps.new_axes(ax, (11.0, 3.8))
     ps.shade_single_file(ax, run)
-    ax.step(run.t, run.mode.astype(int), where="post", color="#1d3557", lw=1.8, label="mode χ")
+    ax.step(
+        run.t, run.mode.astype(int), where="post", color=ps.MODE_LINE_COLOR, lw=1.8, label="mode χ"
+    )
     windows = _mode_windows(run.t, run.mode)
     level, prev_end, close = 0, -np.inf, 0.12 * float(run.t[-1] - run.t[0])
     for a, b in windows:

@@ -96,15 +96,17 @@ class Run:
 
         return compute_metrics(self)
 
-    def save(self, folder: str | Path, *, figures: bool = True) -> Path:
+    def save(self, folder: str | Path, *, figures: bool = True, replay: bool = True) -> Path:
         """Write the complete run folder (SPEC §3) atomically; returns its path.
+
+        ``figures`` and ``replay`` choose whether ``figures/`` and ``replay.html`` are written.
 
         An existing uavform run at ``folder`` is replaced; any other existing non-empty folder
         raises :class:`RunFolderError` and is left untouched.
         """
         from uavform.folder import write_run_folder
 
-        return write_run_folder(self, Path(folder), figures=figures)
+        return write_run_folder(self, Path(folder), figures=figures, replay=replay)
 
     def to_table(self) -> pa.Table:
         """The trajectory as a long table, one row per sample and UAV (SPEC §3 columns)."""

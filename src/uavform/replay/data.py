@@ -1,0 +1,202 @@
+"""What the replay page shows, as JSON-ready data: decimated samples and live measures.
+
+Contract: :func:`replay_data` reads a :class:`~uavform.run.Run` (which may itself be recorded
+every m-th sample, see ``run.step``) and returns a dict of plain JSON values. The large arrays
+(positions ``(F, S, 3)``, desired positions ``(F, S, 3)``, leader ``(F, 3)``, m) are little-endian
+float32 encoded as base64 strings, so the page stays small and decodes them without parsing
+numbers. ``F`` frames are chosen by :func:`frame_indices` and ``S`` shown UAVs by
+:func:`uav_subset` within :class:`ReplayLimits`, so that a 1,000-UAV swarm stays usable.
+Mode windows and run-wide minima come from every recorded sample, not from the frames.
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavform import plot_style as ps
+from uavform.geometry import min_pair_distance
+from uavform.metrics import mode_windows
+
+if TYPE_CHECKING:
+    from uavform.run import Run
+    from uavform.scenario import Scenario
+
+__all__ = [
+    "ReplayLimits",
+    "clearance_at",
+    "frame_indices",
+    "replay_data",
+    "separation_at",
+    "uav_subset",
+]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ReplayLimits:
+    """How much of a run the page carries.
+
+    Attributes:
+        frame_rate: at most this many frames per simulated second, 1/s (the recorded samples
+            are thinned to it; 20/s is smooth at any playback speed up to 4×).
+        max_points: at most this many UAV positions (frames × shown UAVs) in the page.
+        min_frames: below this many frames, fewer UAVs are shown instead of fewer frames.
+        trail: length of the fading trails, s.
+    """
+
+    frame_rate: float = 20.0
+    max_points: int = 150_000
+    min_frames: int = 60
+    trail: float = 4.0
+
+    def __post_init__(self) -> None:
+        if not (self.frame_rate > 0 and self.max_points >= 1 and self.min_frames >= 2):
+            raise ValueError(
+                "ReplayLimits: frame_rate must be > 0, max_points >= 1, min_frames >= 2"
+            )
+        if not self.trail >= 0:
+            raise ValueError(f"ReplayLimits: trail must be >= 0 s (got {self.trail})")
+
+
+def uav_subset(n: int, limits: ReplayLimits) -> NDArray[np.int64]:
+    """Indices of the UAVs the page shows: all of them unless ``n × min_frames`` would exceed
+    ``max_points``, else evenly spaced ones (always the first and the last)."""
+    cap = max(1, limits.max_points // limits.min_frames)
+    if n <= cap:
+        return np.arange(n, dtype=np.int64)
+    return np.unique(np.rint(np.linspace(0, n - 1, cap)).astype(np.int64))
+
+
+def frame_indices(t: Array, shown: int, limits: ReplayLimits) -> NDArray[np.int64]:
+    """Indices into the recorded samples ``t`` (s, ``(K+1,)``) that become frames.
+
+    Evenly strided so that there are at most ``frame_rate`` frames per simulated second and at
+    most ``max_points / shown`` frames in all; the first and the last sample are always kept.
+    """
+    n_t = len(t)
+    if n_t <= 1:
+        return np.arange(n_t, dtype=np.int64)
+    span = float(t[-1] - t[0])
+    by_rate = math.floor(span * limits.frame_rate) + 1
+    by_points = max(2, limits.max_points // max(shown, 1))
+    wanted = max(2, min(n_t, by_rate, by_points))
+    stride = math.ceil((n_t - 1) / (wanted - 1))
+    idx = np.arange(0, n_t, stride, dtype=np.int64)
+    if idx[-1] != n_t - 1:
+        idx = np.append(idx, n_t - 1)
+    return idx
+
+
+def separation_at(positions: Array) -> Array:
+    """Minimum distance between two UAVs at each given sample, m.
+
+    ``positions``: m, ``(F, N, 3)`` → ``(F,)``; ``NaN`` when ``N < 2``. Few pairs: all of them
+    at once; many: a k-d tree per sample, ``O(N log N)``, so a 1,000-UAV swarm costs
+    milliseconds per frame.
+    """
+    n_f, n = positions.shape[:2]
+    if n < 2 or n_f * n * n <= 4_000_000:
+        return min_pair_distance(positions)
+    from scipy.spatial import cKDTree  # imported here: it costs ~0.4 s, small runs never need it
+
+    out = np.empty(n_f)
+    for f in range(n_f):
+        dist, _ = cKDTree(positions[f]).query(positions[f], k=2)
+        out[f] = float(dist[:, 1].min())
+    return out
+
+
+def clearance_at(positions: Array, scenario: Scenario) -> Array:
+    """Smallest obstacle clearance ``min_ij d_ij`` at each given sample, m.
+
+    ``positions``: m, ``(F, N, 3)`` → ``(F,)``; ``+inf`` when there are no obstacles. Distances
+    come from ``|p|² + |c|² − 2 p·c`` (one matrix product per chunk of samples, so a 1,000-UAV
+    swarm in a 240-tree forest takes a fraction of a second), good to well below a millimetre
+    at the scale of a scenario; memory stays about ``8 · 10⁶`` distances per chunk.
+    """
+    n_f, n = positions.shape[:2]
+    centers, radii = ps.obstacle_arrays(scenario)
+    if radii.size == 0:
+        return np.full(n_f, np.inf)
+    c2 = np.einsum("ij,ij->i", centers, centers)
+    out = np.empty(n_f)
+    chunk = max(1, 8_000_000 // max(n * radii.size, 1))
+    for a in range(0, n_f, chunk):
+        p = positions[a : a + chunk].reshape(-1, 3)
+        d2 = np.einsum("ij,ij->i", p, p)[:, None] + c2[None, :] - 2.0 * (p @ centers.T)
+        surface = np.sqrt(np.maximum(d2, 0.0)) - radii[None, :]
+        out[a : a + chunk] = surface.reshape(-1, n, radii.size).min(axis=(1, 2))
+    return out
+
+
+def _b64(a: NDArray[Any]) -> str:
+    return base64.b64encode(np.ascontiguousarray(a, dtype="<f4").tobytes()).decode("ascii")
+
+
+def _finite(values: Array, digits: int = 3) -> list[float | None]:
+    return [round(float(v), digits) if math.isfinite(v) else None for v in values]
+
+
+def _metric(metrics: dict[str, Any], key: str) -> float | None:
+    value = metrics.get(key)
+    return float(value) if isinstance(value, int | float) and math.isfinite(value) else None
+
+
+def replay_data(
+    run: Run, metrics: dict[str, Any] | None = None, limits: ReplayLimits | None = None
+) -> dict[str, Any]:
+    """Everything the replay page draws, as JSON-ready values (SI units, see module doc).
+
+    ``metrics`` (from ``metrics.json``; computed when ``None``) gives the run-wide minima.
+    Raises ``ValueError`` for a run without recorded samples.
+    """
+    limits = limits or ReplayLimits()
+    if len(run.t) == 0:
+        raise ValueError("the run recorded no samples (--metrics-only): nothing to replay")
+    metrics = run.metrics() if metrics is None else metrics
+    sc = run.scenario
+    uavs = uav_subset(run.count, limits)
+    frames = frame_indices(run.t, len(uavs), limits)
+    pos_all = run.position[frames]  # every UAV: the live measures cover those not drawn too
+    centers, radii = ps.obstacle_arrays(sc)
+    lo, hi = ps.data_extent(run, [0, 1, 2])
+    colors = ps.uav_colors(run.count)
+    return {
+        "format": 1,
+        "scenario": {"name": sc.name, "description": sc.description},
+        "t": [round(float(x), 6) for x in run.t[frames]],
+        "dt": sc.simulation.dt,
+        "recorded_samples": len(run.t),
+        "frame_stride": int(frames[1] - frames[0]) if len(frames) > 1 else 1,
+        "uav_count": run.count,
+        "uav_ids": uavs.tolist(),
+        "uav_colors": [colors[i] for i in uavs],
+        "position": _b64(pos_all[:, uavs]),
+        "desired": _b64(run.desired_position[frames][:, uavs]),
+        "leader": _b64(run.leader_position[frames]),
+        "separation": _finite(separation_at(pos_all)),
+        "clearance": _finite(clearance_at(pos_all, sc)),
+        "min_separation": _metric(metrics, "min_separation"),
+        "min_clearance": _metric(metrics, "min_obstacle_clearance"),
+        "mode_windows": mode_windows(run.t, run.mode),
+        "obstacles": {
+            "center": centers.round(4).tolist(),
+            "radius": radii.round(4).tolist(),
+        },
+        "bounds": {"lo": lo.round(3).tolist(), "hi": hi.round(3).tolist()},
+        "colors": {
+            "single_file": ps.SINGLE_FILE_COLOR,
+            "v_shape": ps.MODE_LINE_COLOR,
+            "leader": ps.LEADER_COLOR,
+            "obstacle_face": ps.OBSTACLE_FACE,
+            "obstacle_edge": ps.OBSTACLE_EDGE,
+        },
+        "limits": asdict(limits),
+    }

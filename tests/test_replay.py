@@ -1,0 +1,214 @@
+"""replay.html without a browser: decimation, the embedded data, escaping and the CLI.
+
+What the page does in a browser is tested in test_replay_browser.py.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import html
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uavform import load_run, load_scenario, simulate
+from uavform.cli import main
+from uavform.forces import obstacle_clearance
+from uavform.metrics import mode_windows, separation_series
+from uavform.replay import ReplayLimits, frame_indices, render_replay, replay_data, uav_subset
+from uavform.replay.data import clearance_at, separation_at
+from uavform.replay.page import json_for_html
+
+SHORT = ["--set", "simulation.duration=2.0"]
+
+
+@pytest.fixture(scope="module")
+def paper_run():  # type: ignore[no-untyped-def]
+    return simulate(load_scenario("paper", {"simulation.duration": 8.0}))
+
+
+def _floats(b64: str, shape: tuple[int, ...]) -> np.ndarray:
+    return np.frombuffer(base64.b64decode(b64), dtype="<f4").reshape(shape)
+
+
+# -- decimation -----------------------------------------------------------------------------
+def test_frames_are_thinned_to_the_frame_rate_and_keep_both_ends() -> None:
+    t = np.arange(3201) * 0.01  # the paper: 32 s at Δt = 0.01 s
+    idx = frame_indices(t, 5, ReplayLimits())
+    assert len(idx) == 641 and idx[0] == 0 and idx[-1] == 3200
+    assert set(np.diff(idx)) == {5}  # 20 frames per simulated second
+
+
+def test_frames_of_a_swarm_are_capped_by_points() -> None:
+    t = np.arange(2001) * 0.02  # the swarm: 40 s at Δt = 0.02 s, every sample recorded
+    limits = ReplayLimits()
+    idx = frame_indices(t, 1000, limits)
+    assert len(idx) * 1000 <= limits.max_points + 1000  # the kept last sample may add one
+    assert idx[0] == 0 and idx[-1] == 2000
+    assert len(set(np.diff(idx[:-1]))) == 1  # evenly strided
+
+
+def test_an_odd_tail_keeps_the_last_sample() -> None:
+    t = np.arange(11) * 0.1
+    idx = frame_indices(t, 1, ReplayLimits(frame_rate=3.0))
+    assert idx.tolist() == [0, 4, 8, 10]
+
+
+def test_huge_swarms_show_evenly_chosen_uavs() -> None:
+    limits = ReplayLimits()
+    assert uav_subset(1000, limits).tolist() == list(range(1000))
+    shown = uav_subset(100_000, limits)
+    assert len(shown) == limits.max_points // limits.min_frames
+    assert shown[0] == 0 and shown[-1] == 99_999 and (np.diff(shown) > 0).all()
+
+
+@pytest.mark.parametrize("bad", [{"frame_rate": 0}, {"max_points": 0}, {"trail": -1.0}])
+def test_limits_are_validated(bad: dict[str, float]) -> None:
+    with pytest.raises(ValueError, match="ReplayLimits"):
+        ReplayLimits(**bad)  # type: ignore[arg-type]
+
+
+def test_separation_by_kd_tree_equals_all_pairs() -> None:
+    rng = np.random.default_rng(7)
+    p = rng.normal(scale=200.0, size=(3, 1200, 3))  # 3 × 1200² > the all-pairs budget
+    p[1, 5] = p[1, 9]  # two UAVs at the same place: distance 0
+    expected = np.array(
+        [np.sqrt(((q[:, None] - q[None]) ** 2).sum(-1))[np.triu_indices(1200, 1)].min() for q in p]
+    )
+    assert np.allclose(separation_at(p), expected)
+    assert separation_at(p)[1] == 0.0
+
+
+def test_clearance_is_the_nearest_surface() -> None:
+    sc = load_scenario("open-field", {"obstacles": [{"center": [500.0, 0.0, 20.0], "radius": 5.0}]})
+    p = np.array([[[510.0, 0.0, 20.0], [500.0, 30.0, 20.0]]])
+    assert clearance_at(p, sc).tolist() == [5.0]
+    assert clearance_at(p, load_scenario("open-field")).tolist() == [np.inf]
+
+
+def test_clearance_matches_the_direct_distances_in_a_forest() -> None:
+    sc = load_scenario("swarm")
+    rng = np.random.default_rng(3)
+    p = rng.uniform([0, -700, 0], [1400, 700, 40], size=(7, 300, 3))
+    centers = np.array([o.center for o in sc.obstacles])
+    radii = np.array([o.radius for o in sc.obstacles])
+    direct = obstacle_clearance(p, centers, radii).min(axis=(1, 2))
+    assert np.allclose(clearance_at(p, sc), direct, atol=1e-6)
+
+
+# -- the embedded data ----------------------------------------------------------------------
+def test_data_holds_the_decimated_run(paper_run) -> None:  # type: ignore[no-untyped-def]
+    run = paper_run
+    data = replay_data(run)
+    frames = frame_indices(run.t, run.count, ReplayLimits())
+    f, n = len(frames), run.count
+    assert data["t"] == pytest.approx(run.t[frames].tolist())
+    assert np.array_equal(_floats(data["position"], (f, n, 3)), run.position[frames].astype("<f4"))
+    assert np.array_equal(
+        _floats(data["desired"], (f, n, 3)), run.desired_position[frames].astype("<f4")
+    )
+    assert np.array_equal(
+        _floats(data["leader"], (f, 3)), run.leader_position[frames].astype("<f4")
+    )
+    assert data["separation"] == pytest.approx(separation_series(run)[frames], abs=1e-3)
+    # the mode windows come from every recorded sample, not from the frames
+    assert data["mode_windows"] == mode_windows(run.t, run.mode)
+    assert len(data["mode_windows"]) >= 1
+    assert data["min_separation"] == pytest.approx(run.metrics()["min_separation"])
+    assert len(data["obstacles"]["radius"]) == len(run.scenario.obstacles)
+    json.dumps(data, allow_nan=False)  # plain JSON: no NaN or inf anywhere
+
+
+def test_a_run_without_samples_cannot_be_replayed() -> None:
+    run = simulate(load_scenario("open-field", {"simulation.duration": 1.0}), metrics_only=True)
+    with pytest.raises(ValueError, match="no samples"):
+        replay_data(run)
+
+
+# -- the page -------------------------------------------------------------------------------
+def test_json_for_html_escapes_markup_and_round_trips() -> None:
+    evil = {"d": "</script><script>alert(1)</script> & <!-- é"}
+    text = json_for_html(evil)
+    assert not set("<>&") & set(text)
+    assert json.loads(text) == evil
+
+
+def _scripts(page: str) -> list[tuple[str, str]]:
+    return re.findall(r"<script([^>]*)>(.*?)</script>", page, flags=re.DOTALL)
+
+
+def test_page_is_self_contained_and_its_scripts_are_pinned(paper_run) -> None:  # type: ignore[no-untyped-def]
+    page = render_replay(paper_run)
+    scripts = _scripts(page)
+    # exactly the data, plotly.js and the page's script: nothing closes an element early
+    assert [attrs for attrs, _ in scripts] == [' id="replay-data" type="application/json"', "", ""]
+    assert page.count("<script") == 3 and page.count("</script") == 3
+    # nothing is loaded from anywhere: no src/href attribute outside the scripts
+    markup = re.sub(r"<script[^>]*>.*?</script>", "", page, flags=re.DOTALL)
+    assert not re.search(r"\s(src|href)\s*=", markup, flags=re.IGNORECASE)
+    assert "<link" not in markup and "@import" not in markup
+    # the CSP admits the two inline scripts by hash, and no network at all
+    csp = html.unescape(
+        re.search(r'http-equiv="Content-Security-Policy" content="([^"]*)"', page)[1]
+    )
+    assert "default-src 'none'" in csp and "connect-src" not in csp
+    for _, code in scripts[1:]:
+        digest = base64.b64encode(hashlib.sha256(code.encode()).digest()).decode()
+        assert f"'sha256-{digest}'" in csp
+    data = json.loads(scripts[0][1])
+    assert data["scenario"]["name"] == "paper"
+
+
+def test_scenario_text_is_escaped_in_the_page(tmp_path: Path) -> None:
+    evil = '<script>alert(1)</script> "quoted" & <b>bold</b>'
+    sc = load_scenario("open-field", {"simulation.duration": 1.0, "description": evil})
+    page = render_replay(simulate(sc))
+    assert "<script>alert" not in page and "<b>" not in page
+    data = json.loads(_scripts(page)[0][1])
+    assert data["scenario"]["description"] == evil
+
+
+# -- run folder and CLI ---------------------------------------------------------------------
+@pytest.fixture
+def _in_tmp(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+
+
+@pytest.mark.usefixtures("_in_tmp")
+def test_run_writes_replay_and_replay_rewrites_it(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "paper", "--out", "r", "--no-figures", *SHORT]) == 0
+    page = Path("r/replay.html")
+    assert page.is_file() and page.stat().st_size > 1_000_000  # plotly.js is inlined
+    assert "replay: r/replay.html" in capsys.readouterr().out
+    page.unlink()
+    assert main(["replay", "r"]) == 0
+    assert page.is_file() and "wrote r/replay.html" in capsys.readouterr().out
+    assert main(["replay", "r", "--out", "elsewhere.html"]) == 0
+    assert Path("elsewhere.html").read_text() == page.read_text()  # the same run, the same page
+    assert sorted(p.name for p in Path("r").iterdir() if p.name.startswith(".")) == []
+
+
+@pytest.mark.usefixtures("_in_tmp")
+def test_no_replay_and_metrics_only_write_no_page() -> None:
+    assert main(["run", "paper", "--out", "a", "--no-figures", "--no-replay", *SHORT]) == 0
+    assert not Path("a/replay.html").exists()
+    assert main(["run", "paper", "--out", "b", "--metrics-only", *SHORT]) == 0
+    assert not Path("b/replay.html").exists()
+    load_run("a").save("c", figures=False, replay=False)
+    assert not Path("c/replay.html").exists()
+
+
+@pytest.mark.usefixtures("_in_tmp")
+def test_replay_of_bad_folders_is_an_input_error(capsys: pytest.CaptureFixture[str]) -> None:
+    Path("empty").mkdir()
+    assert main(["replay", "empty"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: empty: not a uavform run") and "Traceback" not in err
+    assert main(["run", "paper", "--out", "m", "--metrics-only", *SHORT]) == 0
+    capsys.readouterr()
+    assert main(["replay", "m"]) == 2
+    assert "no samples" in capsys.readouterr().err

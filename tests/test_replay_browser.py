@@ -1,0 +1,289 @@
+"""replay.html in a real browser: headless Chromium (the system's), driven by Playwright.
+
+No browser is downloaded: Playwright launches ``chromium`` from PATH (Debian's package;
+``.ci/run`` installs it). Where it or Playwright is missing these tests fail under ``CI=true``
+and are skipped otherwise. Every test saves a screenshot under its pytest tmp folder, and also
+into ``$UAVFORM_SCREENSHOTS`` when that is set, for a person to look at.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from uavform import Run, load_scenario, simulate
+from uavform.cli import main
+from uavform.folder import write_run_folder
+from uavform.plot_style import SINGLE_FILE_COLOR
+from uavform.replay import write_replay
+
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+LOCAL = ("file:", "data:", "about:", "blob:")  # anything else is a network request
+
+
+def _unavailable(reason: str) -> None:
+    if os.environ.get("CI") == "true":
+        pytest.fail(f"{reason} (CI must run the browser tests)")
+    pytest.skip(reason)
+
+
+def _chromium() -> str:
+    exe = os.environ.get("UAVFORM_CHROMIUM") or shutil.which("chromium")
+    if exe is None:
+        _unavailable("no chromium on PATH (apt-get install chromium)")
+    return str(exe)
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
+    """One Chromium with a fresh profile for this module; each test opens its own page."""
+    exe = _chromium()
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        _unavailable("playwright is not installed (pip install -e '.[test]')")
+    profile = tmp_path_factory.mktemp("chromium-profile")
+    with sync_playwright() as pw:
+        context = pw.chromium.launch_persistent_context(
+            str(profile),
+            executable_path=exe,
+            headless=True,
+            args=ARGS,
+            viewport={"width": 1400, "height": 820},
+        )
+        yield context
+        context.close()
+
+
+@dataclass
+class Page:
+    """An open replay page and what it did: console errors, requests, dialogs."""
+
+    page: Any
+    errors: list[str] = field(default_factory=list)
+    requests: list[str] = field(default_factory=list)
+    dialogs: list[str] = field(default_factory=list)
+    shots: Path | None = None
+
+    def text(self, selector: str) -> str:
+        return str(self.page.inner_text(selector))
+
+    def time(self) -> float:
+        return float(self.text("#time").split(" s")[0])
+
+    def frame(self) -> int:
+        return int(self.page.get_attribute("#views", "data-frame"))
+
+    def slide_to(self, t: float) -> None:
+        """What a drag of the slider does: set its value, fire ``input``."""
+        self.page.eval_on_selector(
+            "#slider",
+            "(el, v) => { el.value = v; el.dispatchEvent(new Event('input', {bubbles: true})); }",
+            str(t),
+        )
+        # the page marks #views data-drawing="0" once every shown view has painted the frame
+        self.page.wait_for_selector("#views[data-drawing='0']", timeout=30_000)
+
+    def screenshot(self, name: str) -> Path:
+        assert self.shots is not None
+        path = self.shots / f"{name}.png"
+        self.page.screenshot(path=str(path))
+        extra = os.environ.get("UAVFORM_SCREENSHOTS")
+        if extra:
+            Path(extra).mkdir(parents=True, exist_ok=True)
+            shutil.copy(path, Path(extra) / path.name)
+        return path
+
+    def assert_clean(self) -> None:
+        assert self.errors == [], self.errors
+        assert [u for u in self.requests if not u.startswith(LOCAL)] == []
+        assert self.dialogs == []
+
+
+@pytest.fixture
+def open_page(browser: Any, tmp_path: Path) -> Iterator[Any]:
+    pages: list[Any] = []
+
+    def opener(html: Path) -> Page:
+        page = browser.new_page()
+        pages.append(page)
+        seen = Page(page, shots=tmp_path)
+        page.on("console", lambda m: m.type == "error" and seen.errors.append(m.text))
+        page.on("pageerror", lambda e: seen.errors.append(f"uncaught: {e}"))
+        page.on("request", lambda r: seen.requests.append(r.url))
+
+        def dialog(d: Any) -> None:
+            seen.dialogs.append(f"{d.type}: {d.message}")
+            d.dismiss()
+
+        page.on("dialog", dialog)
+        page.goto(html.resolve().as_uri())
+        page.wait_for_selector("body[data-ready='1']", timeout=60_000)
+        return seen
+
+    yield opener
+    for page in pages:
+        page.close()
+
+
+@pytest.fixture(scope="module")
+def paper(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """The whole paper run (32 s, both single-file windows): its replay.html and metrics."""
+    folder = tmp_path_factory.mktemp("paper") / "run"
+    write_run_folder(simulate(load_scenario("paper")), folder, figures=False)
+    return folder / "replay.html", json.loads((folder / "metrics.json").read_text())
+
+
+def test_page_loads_offline_without_errors(open_page: Any, paper: tuple[Path, Any]) -> None:
+    p = open_page(paper[0])
+    p.page.click("#play")
+    p.page.wait_for_timeout(800)
+    p.page.click("#play")
+    p.screenshot("paper-loaded")
+    p.assert_clean()
+    files = [u for u in p.requests if u.startswith("file:")]
+    assert files == [paper[0].resolve().as_uri()]  # the page itself, and no other file
+    assert p.text("#scenario-name") == "paper"
+
+
+def test_scene_is_drawn(open_page: Any, paper: tuple[Path, Any]) -> None:
+    p = open_page(paper[0])
+    p.slide_to(8.0)
+    shot = p.screenshot("paper-scene")
+    # top view (SVG): every UAV, every desired position and the leader is a marker
+    points = p.page.eval_on_selector_all("#view-top .scatterlayer path.point", "els => els.length")
+    assert points == 5 + 5 + 1
+    trails = p.page.eval_on_selector_all(
+        "#view-top .scatterlayer path.js-line", "els => els.filter(e => e.getAttribute('d')).length"
+    )
+    assert trails >= 5  # at least one drawn trail band per UAV
+    circles = p.page.eval_on_selector_all("#view-top .shapelayer path", "els => els.length")
+    assert circles == len(load_scenario("paper").obstacles)  # one outline per obstacle
+    # 3-D view (WebGL canvas): the rendered pixels are not blank
+    box = p.page.locator("#view-3d").bounding_box()
+    corners = (box["x"], box["y"], box["x"] + box["width"], box["y"] + box["height"])
+    from PIL import Image
+
+    with Image.open(shot) as im:
+        crop = np.asarray(im.convert("L").crop(tuple(int(c) for c in corners)))
+    assert (crop < 200).mean() > 0.01  # spheres, paths and axes cover part of the view
+    p.assert_clean()
+
+
+def test_slider_shows_the_formation_mode(open_page: Any, paper: tuple[Path, Any]) -> None:
+    html, metrics = paper
+    windows = metrics["single_file_windows"]
+    assert len(windows) >= 1
+    p = open_page(html)
+    a, b = windows[0]
+    p.slide_to((a + b) / 2)
+    assert p.text("#mode") == "single file"
+    assert p.page.get_attribute("#mode", "data-mode") == "single-file"
+    r, g, bl = (int(SINGLE_FILE_COLOR[i : i + 2], 16) for i in (1, 3, 5))
+    style = p.page.eval_on_selector("#mode", "el => getComputedStyle(el).backgroundColor")
+    assert style == f"rgb({r}, {g}, {bl})"  # the single-file colour of the mode figure
+    assert p.time() == pytest.approx((a + b) / 2, abs=0.006)
+    assert p.frame() == round((a + b) / 2 / 0.05)  # frames every 0.05 s: the nearest one
+    p.screenshot("paper-single-file")
+    p.slide_to(a / 2)  # before the first window: the V
+    assert p.text("#mode") == "V-shape"
+    assert p.page.get_attribute("#mode", "data-mode") == "v-shape"
+    p.slide_to(windows[-1][1] + 1.0)  # after the last one: the V again
+    assert p.text("#mode") == "V-shape"
+    p.screenshot("paper-v-shape")
+    p.assert_clean()
+
+
+def test_play_advances_time_and_pause_stops_it(open_page: Any, paper: tuple[Path, Any]) -> None:
+    p = open_page(paper[0])
+    assert p.time() == 0.0 and p.frame() == 0
+    p.page.select_option("#speed", "4")
+    p.page.click("#play")
+    p.page.wait_for_timeout(1500)
+    assert "pause" in p.text("#play")
+    p.page.click("#play")
+    paused_at, frame = p.time(), p.frame()
+    assert paused_at > 1.0 and frame > 0  # 4× for 1.5 s of wall time: well past 1 s
+    p.page.wait_for_timeout(500)
+    assert p.time() == paused_at and "play" in p.text("#play")
+    p.screenshot("paper-played")
+    p.slide_to(31.9)
+    p.page.click("#play")
+    p.page.wait_for_timeout(1200)
+    assert p.time() == 32.0 and "play" in p.text("#play")  # it stops at the end
+    p.assert_clean()
+
+
+def test_scenario_text_shows_as_text_and_runs_nothing(open_page: Any, tmp_path: Path) -> None:
+    evil = "<script>alert(1)</script>"
+    toml = tmp_path / "evil.toml"
+    toml.write_text(
+        f'name = "evil"\ndescription = "{evil}"\n[simulation]\nduration = 2.0\n', encoding="utf-8"
+    )
+    out = tmp_path / "evil-run"
+    assert main(["run", str(toml), "--out", str(out), "--no-figures"]) == 0
+    page_file = out / "replay.html"
+    assert evil not in page_file.read_text(encoding="utf-8")
+    p = open_page(page_file)
+    p.page.wait_for_timeout(500)
+    assert p.text("#scenario-description") == evil
+    assert p.page.eval_on_selector_all("script", "els => els.length") == 3  # nothing injected
+    assert p.page.title() == "evil — uavform replay"
+    p.screenshot("evil-description")
+    p.assert_clean()  # no dialog opened, no error, no request
+
+
+def _synthetic_swarm(n_t: int = 101) -> Run:
+    """A 1,000-UAV block crossing the swarm scenario's forest at 25 m/s, made without
+    simulating (cheap): 40 s recorded every 0.4 s, as ``--record-every 20`` records it."""
+    sc = load_scenario("swarm")
+    t = np.linspace(0.0, 40.0, n_t)
+    start = np.array(sc.start_positions())
+    shift = np.zeros((n_t, 1, 3))
+    shift[:, 0, 0] = 25.0 * t
+    pos = start[None] + shift
+    n = start.shape[0]
+    lead = np.array(sc.leader.start)[None] + shift[:, 0]
+    vel = np.zeros_like(pos)
+    vel[..., 0] = 25.0
+    mode = (t > 12.0) & (t < 20.0)
+    return Run(
+        scenario=sc, t=t, position=pos, velocity=vel, command=np.zeros_like(pos),
+        offset=start[None] - np.array(sc.leader.start) + np.zeros((n_t, n, 3)),
+        leader_position=lead, leader_velocity=vel[:, 0], mode=mode,
+        centre_error=np.zeros(n_t), step=np.arange(n_t) * 20,
+    )  # fmt: skip
+
+
+def test_a_1000_uav_swarm_stays_usable(open_page: Any, tmp_path: Path) -> None:
+    html = write_replay(_synthetic_swarm(), tmp_path / "replay.html", metrics={})
+    assert html.stat().st_size < 15e6
+    p = open_page(html)
+    assert "all 1000 UAVs" in p.text("#note")
+    started = p.page.evaluate("performance.now()")
+    p.slide_to(16.0)
+    assert p.frame() == 40  # 101 frames 0.4 s apart
+    took = p.page.evaluate("performance.now()") - started
+    assert took < 3000, f"one frame of 1,000 UAVs took {took:.0f} ms"
+    assert p.text("#mode") == "single file"
+    points = p.page.eval_on_selector_all("#view-top .scatterlayer path.point", "els => els.length")
+    assert points == 1000 + 1000 + 1
+    p.screenshot("swarm-1000")
+    p.assert_clean()
