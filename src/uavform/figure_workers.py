@@ -21,7 +21,7 @@ from types import TracebackType
 from uavform.report import FIGURE_CAPTIONS
 from uavform.run import Run
 
-__all__ = ["FigureWorkers", "figure_stems", "figure_worker_count"]
+__all__ = ["FigureWorkers", "PendingFigures", "figure_stems", "figure_worker_count"]
 
 
 def figure_stems(run: Run) -> list[str]:
@@ -82,28 +82,48 @@ class FigureWorkers:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
-    def draw(
-        self, run: Run, folder: Path, progress: Callable[[int, int], None] | None = None
-    ) -> list[Path]:
-        """Write every figure of ``run`` as ``folder/<stem>.png`` (folder created); returns
-        the paths in :func:`figure_stems` order. ``progress(done, total)`` is called
-        after each figure. A figure that fails raises here."""
+    def start(self, run: Run, folder: Path) -> PendingFigures:
+        """Begin drawing every figure of ``run`` as ``folder/<stem>.png`` (folder created);
+        :meth:`PendingFigures.wait` finishes. With no workers, nothing is drawn until then."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         stems = figure_stems(run)
         paths = [folder / f"{stem}.png" for stem in stems]
         if self._pool is None:
-            for n, (stem, path) in enumerate(zip(stems, paths, strict=True), start=1):
-                _draw_one(run, stem, path)
+            return PendingFigures(paths, [], run, stems)
+        jobs = [self._pool.submit(_draw_one, run, stem, path)
+                for stem, path in zip(stems, paths, strict=True)]  # fmt: skip
+        return PendingFigures(paths, jobs, run, stems)
+
+    def draw(
+        self, run: Run, folder: Path, progress: Callable[[int, int], None] | None = None
+    ) -> list[Path]:
+        """Write every figure of ``run`` as ``folder/<stem>.png`` (folder created); returns
+        the paths in :func:`figure_stems` order. ``progress(done, total)`` is called after
+        each figure. A figure that fails raises here."""
+        return self.start(run, folder).wait(progress)
+
+
+class PendingFigures:
+    """Figures being drawn (see :meth:`FigureWorkers.start`)."""
+
+    def __init__(
+        self, paths: list[Path], jobs: list[Future[Path]], run: Run, stems: list[str]
+    ) -> None:
+        self.paths, self._jobs, self._run, self._stems = paths, jobs, run, stems
+
+    def wait(self, progress: Callable[[int, int], None] | None = None) -> list[Path]:
+        """Finish (drawing here when there are no workers); ``progress(done, total)`` after
+        each figure. Returns the paths in :func:`figure_stems` order; a failed figure raises."""
+        total = len(self.paths)
+        if not self._jobs:
+            for n, (stem, path) in enumerate(zip(self._stems, self.paths, strict=True), 1):
+                _draw_one(self._run, stem, path)
                 if progress is not None:
-                    progress(n, len(stems))
-            return paths
-        jobs: list[Future[Path]] = [
-            self._pool.submit(_draw_one, run, stem, path)
-            for stem, path in zip(stems, paths, strict=True)
-        ]
-        for n, job in enumerate(as_completed(jobs), start=1):
+                    progress(n, total)
+            return self.paths
+        for n, job in enumerate(as_completed(self._jobs), start=1):
             job.result()
             if progress is not None:
-                progress(n, len(stems))
-        return paths
+                progress(n, total)
+        return self.paths

@@ -7,6 +7,7 @@ An existing folder is replaced only when it is a uavform run (or empty).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -18,6 +19,7 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from uavform.figure_workers import FigureWorkers
+from uavform.replay import REPLAY_FILE, write_replay
 from uavform.report import render_report
 from uavform.run import Run, RunFolderError, load_run
 from uavform.scenario import dump_scenario
@@ -63,23 +65,28 @@ def _write_derived(
     folder: Path,
     figures: bool,
     progress: Progress | None,
+    replay: bool = False,
     workers: FigureWorkers | None = None,
 ) -> None:
-    """metrics.json, report.md and figures/: everything computed from the recorded run.
+    """metrics.json, report.md, figures/ and replay.html: everything computed from the run.
 
-    ``workers`` draw the figures (default: a pool made here, see :class:`FigureWorkers`)."""
+    ``workers`` draw the figures (default: a pool made here, see :class:`FigureWorkers`)
+    while this process writes the page and the report."""
     figures = figures and len(run.t) > 0  # a metrics-only run has no samples to draw
     metrics = run.metrics()
     _write_json(folder / "metrics.json", metrics)
-    (folder / "report.md").write_text(
-        render_report(run, metrics, figures=figures), encoding="utf-8"
-    )
-    if figures:
-        if workers is not None:
-            workers.draw(run, folder / "figures", progress)
-        else:
-            with FigureWorkers() as pool:
-                pool.draw(run, folder / "figures", progress)
+    with contextlib.ExitStack() as stack:
+        pending = None
+        if figures:
+            pool = workers if workers is not None else stack.enter_context(FigureWorkers())
+            pending = pool.start(run, folder / "figures")  # drawn while the rest is written
+        if replay and len(run.t) > 0:
+            write_replay(run, folder / REPLAY_FILE, metrics)
+        (folder / "report.md").write_text(
+            render_report(run, metrics, figures=figures), encoding="utf-8"
+        )
+        if pending is not None:
+            pending.wait(progress)
 
 
 def _swap_into_place(tmp: Path, path: Path) -> None:
@@ -97,13 +104,15 @@ def write_run_folder(
     path: Path,
     *,
     figures: bool = True,
+    replay: bool = True,
     progress: Progress | None = None,
     workers: FigureWorkers | None = None,
 ) -> Path:
     """Write the complete run folder (SPEC §3) for ``run`` at ``path``, atomically.
 
-    ``progress(done, total)`` is called as figures are drawn, by ``workers`` when given (start
-    them before simulating: they load matplotlib meanwhile). Returns ``path``. Raises
+    ``figures`` draws ``figures/``; ``replay`` writes ``replay.html`` (both need recorded
+    samples). ``progress(done, total)`` is called as figures are drawn, by ``workers`` when
+    given (start them before simulating: they load matplotlib meanwhile). Returns ``path``. Raises
     :class:`RunFolderError` (and writes nothing) when ``path`` may not be replaced.
     """
     check_output_folder(path)
@@ -112,7 +121,7 @@ def write_run_folder(
     try:
         (tmp / "scenario.toml").write_text(dump_scenario(run.scenario), encoding="utf-8")
         pq.write_table(run.to_table(), tmp / "trajectory.parquet")
-        _write_derived(run, tmp, figures, progress, workers)
+        _write_derived(run, tmp, figures, progress, replay, workers)
         _swap_into_place(tmp, path)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

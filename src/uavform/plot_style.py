@@ -1,7 +1,9 @@
 """Shared look and drawing helpers of the figures in :mod:`uavform.plots`.
 
 Contract: no pyplot and no global state — every helper draws into the Axes it is given, or
-builds a fresh :class:`matplotlib.figure.Figure`. One colour per UAV (:func:`uav_colors`) is used
+builds a fresh :class:`matplotlib.figure.Figure`. matplotlib is imported by the helpers that
+draw, not by this module, so the colours and geometry helpers (used by the replay page) load
+without it. One colour per UAV (:func:`uav_colors`) is used
 by every figure, so a UAV can be followed from one figure to the next. SI units throughout.
 """
 
@@ -11,22 +13,20 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.axes import Axes
-from matplotlib.colors import to_hex
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
-from matplotlib.patches import Circle, Patch
 from numpy.typing import NDArray
 
 from uavform.metrics import mode_windows
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
     from uavform.run import Run
     from uavform.scenario import Scenario
 
 __all__ = [
     "DPI",
     "LEADER_COLOR",
+    "MODE_LINE_COLOR",
     "OBSTACLE_EDGE",
     "OBSTACLE_FACE",
     "SINGLE_FILE_COLOR",
@@ -53,6 +53,8 @@ LEADER_COLOR = "#222222"
 OBSTACLE_FACE = "#b0b0b0"
 OBSTACLE_EDGE = "#505050"
 SINGLE_FILE_COLOR = "#f4a261"
+#: The mode line of the mode figure; the replay page colours the V-shape with it.
+MODE_LINE_COLOR = "#1d3557"
 _SINGLE_FILE_ALPHA = 0.22
 
 
@@ -63,6 +65,7 @@ def uav_colors(n: int) -> list[str]:
     figure); a sampled ``turbo`` map beyond ten UAVs.
     """
     from matplotlib import colormaps
+    from matplotlib.colors import to_hex
 
     if n <= 10:
         cmap = colormaps["tab10"]
@@ -80,6 +83,8 @@ def new_axes(ax: Axes | None, figsize: tuple[float, float], projection: str | No
     """``ax`` itself, or one Axes on a new constrained-layout Figure of ``figsize`` inches."""
     if ax is not None:
         return ax
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=figsize, layout="constrained")
     new: Axes = fig.add_subplot(projection=projection)
     return new
@@ -148,6 +153,8 @@ def draw_obstacle_circles(
 
     With ``influence``, also a dotted circle at ``ρ_j + d_obs`` where the APF repulsion starts.
     """
+    from matplotlib.patches import Circle
+
     centers, radii = obstacle_arrays(scenario)
     d_obs = scenario.control.d_obs
     for j, (c, r) in enumerate(zip(centers, radii, strict=True)):
@@ -200,6 +207,9 @@ def draw_obstacle_spheres(ax: Any, scenario: Scenario, resolution: int = 24) -> 
 
 def proxy_handles(items: Sequence[tuple[str, dict[str, Any]]]) -> list[Any]:
     """Legend proxies: ``(label, style)`` pairs, a style with ``facecolor`` becomes a patch."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
     out: list[Any] = []
     for label, style in items:
         if "facecolor" in style:
