@@ -17,9 +17,12 @@ from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
 from types import TracebackType
+from typing import Any, TypeVar
 
 from uavform.report import FIGURE_CAPTIONS
 from uavform.run import Run
+
+T = TypeVar("T")
 
 __all__ = ["FigureWorkers", "PendingFigures", "figure_stems", "figure_worker_count"]
 
@@ -81,6 +84,14 @@ class FigureWorkers:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+
+    def call(self, fn: Callable[..., T], *args: Any) -> Callable[[], T]:
+        """Run ``fn(*args)`` in a worker (here, at once, without workers); the returned
+        function waits for and returns its result. ``fn`` must be importable by name."""
+        if self._pool is None:
+            result = fn(*args)
+            return lambda: result
+        return self._pool.submit(fn, *args).result
 
     def start(self, run: Run, folder: Path) -> PendingFigures:
         """Begin drawing every figure of ``run`` as ``folder/<stem>.png`` (folder created);

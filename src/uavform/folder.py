@@ -76,15 +76,18 @@ def _write_derived(
     metrics = run.metrics()
     _write_json(folder / "metrics.json", metrics)
     with contextlib.ExitStack() as stack:
-        pending = None
-        if figures:
-            pool = workers if workers is not None else stack.enter_context(FigureWorkers())
-            pending = pool.start(run, folder / "figures")  # drawn while the rest is written
+        # the workers (which hold matplotlib for the colours) draw and write the page while
+        # this process writes the report
+        pool = workers if workers is not None else stack.enter_context(FigureWorkers())
+        pending = pool.start(run, folder / "figures") if figures else None
+        page = None
         if replay and len(run.t) > 0:
-            write_replay(run, folder / REPLAY_FILE, metrics)
+            page = pool.call(write_replay, run, folder / REPLAY_FILE, metrics)
         (folder / "report.md").write_text(
             render_report(run, metrics, figures=figures), encoding="utf-8"
         )
+        if page is not None:
+            page()
         if pending is not None:
             pending.wait(progress)
 
