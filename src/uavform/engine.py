@@ -24,6 +24,7 @@ from uavform.metrics import MetricsAccumulator
 from uavform.params import BatchParams
 from uavform.run import Run
 from uavform.scenario import Scenario
+from uavform.variant_hooks import VariantHooks
 
 __all__ = [
     "BACKENDS",
@@ -51,6 +52,10 @@ AUTO_NUMBA_AGENTS = 64
 
 
 def _backend(name: str, params: BatchParams) -> ModuleType:
+    if not params.controller_plain and (name == "auto" or name in BACKENDS):
+        # the compiled kernels implement plain SPEC §1 only: [controller] variants run on the
+        # reference path, whichever backend was asked for (same model, so same numbers)
+        return importlib.import_module(BACKENDS["numpy"])
     if name == "auto":
         if params.batch * params.count < AUTO_NUMBA_AGENTS:
             return importlib.import_module(BACKENDS["numpy"])
@@ -130,8 +135,13 @@ def run_batch(
     p = p_l[:, None, :] + offsets_to_world(P.v_shape, P.d_f, P.d_r, P.d_u)
     v = np.broadcast_to(P.v_ref[:, None, None] * P.d_f[:, None, :], (B, N, 3)).copy()
     o_prev = P.v_shape
+    hooks = None if P.controller_plain else VariantHooks(P)  # [controller] variants' state
     for k in range(K + 1):
-        s = step.sample(P, p, v, p_l, o_prev)
+        s = (
+            step.sample(P, p, v, p_l, o_prev)
+            if hooks is None
+            else step.sample(P, p, v, p_l, o_prev, hooks)
+        )
         desired = p_l[:, None, :] + s.offset
         rec.metrics.update(
             k,

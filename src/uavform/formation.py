@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 __all__ = [
     "block_offsets",
+    "detection_window",
     "restricted_space",
     "smooth_offsets",
     "target_offsets",
@@ -41,6 +42,27 @@ def restricted_space(
     (padding slots carry radius 0 and are never valid); ``d_f, d_r, d_u`` ``(B, 3)``;
     ``det_range, det_lateral`` ``(B,)`` m. Returns ``(B,)`` bool.
     """
+    valid, q = detection_window(leader_pos, centers, radii, d_f, d_r, d_u, det_range, det_lateral)
+    left = np.any(valid & (q > 0.0), axis=1)
+    right = np.any(valid & (q < 0.0), axis=1)
+    return np.asarray(left & right)
+
+
+def detection_window(
+    leader_pos: Array,
+    centers: Array,
+    radii: Array,
+    d_f: Array,
+    d_r: Array,
+    d_u: Array,
+    det_range: Array,
+    det_lateral: Array,
+) -> tuple[NDArray[np.bool_], Array]:
+    """Which obstacles are *valid* for the flag (eq. 4), and their lateral coordinate ``q_j``.
+
+    Shapes as in :func:`restricted_space`. Returns ``valid`` ``(B, M)`` bool and ``q`` m
+    ``(B, M)`` (positive on the left).
+    """
     r = centers - leader_pos[:, None, :]
     s = np.einsum("bmi,bi->bm", r, d_f)
     q = np.einsum("bmi,bi->bm", r, d_r)
@@ -51,9 +73,7 @@ def restricted_space(
         & (np.abs(q) - radii <= det_lateral[:, None])
         & (np.abs(h) < radii)
     )
-    left = np.any(valid & (q > 0.0), axis=1)
-    right = np.any(valid & (q < 0.0), axis=1)
-    return np.asarray(left & right)
+    return np.asarray(valid), np.asarray(q)
 
 
 def target_offsets(flag: NDArray[np.bool_], v_shape: Array, single_file: Array) -> Array:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from uavform.controller_options import VariantParams
 from uavform.geometry import leader_frame
 from uavform.scenario import Scenario
 
@@ -30,7 +31,8 @@ class BatchParams:
     ``single_file`` ``(B, N, 3)`` m in the leader frame (padding UAVs: zero offsets);
     ``uav_mask`` ``(B, N)``; obstacles ``centers`` ``(B, M, 3)`` m, ``radii`` ``(B, M)`` m and
     ``mask`` ``(B, M)``; every scalar gain or distance ``(B,)``; ``steps`` is ``K = max K_b``
-    and ``steps_each`` ``(B,)`` the members' own ``K_b``.
+    and ``steps_each`` ``(B,)`` the members' own ``K_b``. ``variant`` holds the
+    ``[controller]`` options (``None``: all off).
     """
 
     dt: Array
@@ -62,6 +64,13 @@ class BatchParams:
     centers: Array
     radii: Array
     mask: NDArray[np.bool_]
+    variant: VariantParams | None = None
+
+    @property
+    def controller_plain(self) -> bool:
+        """True when no member turns a ``[controller]`` option on: plain SPEC §1, which every
+        backend computes; otherwise only the numpy path does."""
+        return self.variant is None or self.variant.plain
 
     @property
     def batch(self) -> int:
@@ -134,4 +143,5 @@ class BatchParams:
             centers=centers,
             radii=radii,
             mask=mask,
+            variant=VariantParams.from_scenarios(scenarios),
         )

@@ -29,10 +29,12 @@ from pydantic import (
     model_validator,
 )
 
+from uavform.controller_options import ControllerOptions
 from uavform.formation import block_offsets, v_offsets
 
 __all__ = [
     "Control",
+    "ControllerOptions",
     "Detection",
     "Formation",
     "Leader",
@@ -294,6 +296,7 @@ class Scenario(_Section):
     control: Control = Control()
     obstacles: tuple[Obstacle, ...] = ()
     reference: Reference | None = None
+    controller: ControllerOptions = ControllerOptions()  # variants beyond the paper, all off
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -325,6 +328,10 @@ class Scenario(_Section):
         data: dict[str, Any] = _to_lists(self.model_dump(mode="python", exclude_none=True))
         for key in self.formation.generated:  # regenerated on load, so count can change
             del data["formation"][key]
+        if self.controller == ControllerOptions():
+            # all off: left out, so that a plain scenario's resolved file (and a sweep's run
+            # ids, hashes of it) stay what they were before the section existed
+            del data["controller"]
         return data
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
@@ -584,7 +591,10 @@ def dump_scenario(scenario: Scenario) -> str:
     head = {k: data.pop(k) for k in ("name", "description")}
     obstacles = data.pop("obstacles", [])
     reference = data.pop("reference", None)
+    controller = data.pop("controller", None)
     parts = [tomli_w.dumps(head), tomli_w.dumps(data)]
+    if controller is not None:
+        parts.append(tomli_w.dumps({"controller": controller}))
     if reference is not None:
         parts.append(tomli_w.dumps({"reference": reference}))
     if obstacles:

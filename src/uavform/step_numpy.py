@@ -9,6 +9,7 @@ This is the reference path; a compiled backend must give the same numbers.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,6 +19,9 @@ from uavform.formation import restricted_space, smooth_offsets, target_offsets
 from uavform.geometry import clip_speed, min_pair_distance, offsets_to_world
 from uavform.leader import centre_error, leader_speed
 from uavform.params import BatchParams
+
+if TYPE_CHECKING:
+    from uavform.variant_hooks import VariantHooks
 
 __all__ = ["Sample", "advance", "sample"]
 
@@ -45,23 +49,33 @@ class Sample:
     clearance: Array
 
 
-def sample(P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array) -> Sample:
+def sample(
+    P: BatchParams,
+    p: Array,
+    v: Array,
+    p_l: Array,
+    o_prev: Array,
+    hooks: VariantHooks | None = None,
+) -> Sample:
     """Steps 1–4 of SPEC §1 at one sample.
 
     ``p`` m, ``v`` m/s: ``(B, N, 3)``; ``p_l`` m ``(B, 3)``; ``o_prev`` = O(k−1), m, leader
-    frame, ``(B, N, 3)``. Returns the :class:`Sample`.
+    frame, ``(B, N, 3)``. ``hooks``: the ``[controller]`` variants (``None``: SPEC §1 as it
+    is). Returns the :class:`Sample`.
     """
     chi = restricted_space(p_l, P.centers, P.radii, P.d_f, P.d_r, P.d_u, P.det_range, P.det_lateral)
+    if hooks is not None:  # [controller] variants: formation-aware flag, switching mode
+        chi = hooks.flag(p, p_l, chi)
     o_leader = smooth_offsets(o_prev, target_offsets(chi, P.v_shape, P.single_file), P.smoothing)
     o = offsets_to_world(o_leader, P.d_f, P.d_r, P.d_u)
     desired = p_l[:, None, :] + o
     e_c = centre_error(p, p_l, o, P.uav_mask)
     v_l = leader_speed(e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)[:, None] * P.d_f
-    u = (
-        tracking_term(p, v, desired, v_l, P.kp, P.kv)
-        + obstacle_term(p, P.centers, P.radii, P.k_obs, P.d_obs, P.d_min, P.d_r, P.mask)
-        + collision_term(p, P.k_col, P.d_col, P.d_min, P.d_r, P.uav_mask)
-    )
+    track = tracking_term(p, v, desired, v_l, P.kp, P.kv)
+    f_obs = obstacle_term(p, P.centers, P.radii, P.k_obs, P.d_obs, P.d_min, P.d_r, P.mask)
+    f_col = collision_term(p, P.k_col, P.d_col, P.d_min, P.d_r, P.uav_mask)
+    # [controller] variants (hooks): escape term, CBF-QP filter, acceleration limit
+    u = track + f_obs + f_col if hooks is None else hooks.command(p, v, track, f_obs, f_col)
     if P.centers.shape[1]:
         d = obstacle_clearance(p, P.centers, P.radii)
         clearance = np.where(P.mask[:, None, :], d, np.inf).min(axis=-1)
