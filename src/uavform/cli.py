@@ -18,6 +18,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from uavform.compare_cli import compare
 from uavform.engine import simulate
 from uavform.folder import check_output_folder, rewrite_outputs, write_run_folder
 from uavform.metrics import METRIC_DESCRIPTIONS
@@ -228,6 +229,7 @@ def report(run_dir: Path, no_figures: bool) -> None:
 
 app.add_command(sweep)  # the sweep commands live in their package, uavform.sweep.commands
 app.add_command(sweep_report)
+app.add_command(compare)  # uavform.compare_cli
 
 
 def main(argv: Sequence[str] | None = None) -> int:

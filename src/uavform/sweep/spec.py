@@ -267,9 +267,10 @@ class _Problems:
         raise ScenarioError(lines)
 
 
-def load_sweep(path: str | Path) -> SweepPlan:
+def load_sweep(path: str | Path, *, base_override: Scenario | None = None) -> SweepPlan:
     """Read, validate and expand the sweep file at ``path`` into a :class:`SweepPlan`.
 
+    ``base_override``, when given, is the base scenario instead of the file's ``base``.
     Raises :class:`~uavform.scenario.ScenarioError` (``error: FILE: FIELD: RULE`` lines) on a
     bad file, a bad base scenario, or any run whose scenario would be invalid.
     """
@@ -277,7 +278,7 @@ def load_sweep(path: str | Path) -> SweepPlan:
     sweep, text = _read_file(path)
     source = str(path)
     name = sweep.name or re.sub(r"[^a-z0-9-]+", "-", path.stem.lower()).strip("-") or "sweep"
-    base = load_scenario(_base_path(sweep.base, path))
+    base = base_override or load_scenario(_base_path(sweep.base, path))
     problems = _Problems(source)
 
     labels = {k: _quoted("set", k) for k in sweep.fixed}
