@@ -121,10 +121,10 @@ def _solve(u_nom: Array, a: Array, b: Array) -> Array | None:
         verbose=False,
         eps_abs=1e-9,
         eps_rel=1e-9,
-        polish=True,
+        polishing=True,
         max_iter=20000,
     )
-    res = prob.solve()
+    res = prob.solve(raise_error=False)
     if res.info.status not in ("solved", "solved inaccurate") or res.x is None:
         return None
     return np.asarray(res.x, dtype=np.float64)

@@ -28,6 +28,7 @@ from uavform.scenario import Scenario, ScenarioError
 
 __all__ = [
     "ACCEL_2G",
+    "COMPARE_ENTRIES",
     "COMPARE_METRICS",
     "VARIANTS",
     "CompareFolderError",
@@ -105,6 +106,9 @@ COMPARE_METRICS: tuple[str, ...] = (
 )
 
 Progress = Callable[[int, int], None]
+
+#: What a comparison folder holds; a folder with anything else is never written into.
+COMPARE_ENTRIES = frozenset({"comparison.json", "comparison.md", "figures", "sweep"})
 
 
 class CompareFolderError(ValueError):
@@ -237,10 +241,11 @@ def comparison_markdown(data: Mapping[str, Any]) -> str:
 
 def check_compare_folder(path: Path) -> None:
     """Raise :class:`CompareFolderError` unless a comparison may be written at ``path``: a
-    path that does not exist, an empty folder, or an earlier comparison."""
+    path that does not exist, or a folder holding nothing but :data:`COMPARE_ENTRIES` (an
+    earlier or interrupted comparison)."""
     if path.exists() and not path.is_dir():
         raise CompareFolderError(f"{path}: exists and is not a folder")
-    if path.is_dir() and any(path.iterdir()) and not (path / "comparison.json").is_file():
+    if path.is_dir() and not {p.name for p in path.iterdir()} <= COMPARE_ENTRIES:
         raise CompareFolderError(
             f"{path}: exists and is not a uavform comparison; refusing to write into it "
             "(choose --out)"

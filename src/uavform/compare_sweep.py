@@ -84,7 +84,8 @@ def _spread(values: Sequence[float]) -> dict[str, Any]:
 
 def summarise_variant(plan: SweepPlan, db: Path) -> dict[str, Any]:
     """Success rates (with Wilson 95 % intervals) and metric spreads of one variant's runs
-    in ``db``; ``per_run`` holds each done run's ``all`` verdict by run index."""
+    in ``db``; ``simulation_time_s`` sums the runs' simulation times (s, a batch's time shared
+    by its members); ``per_run`` holds each done run's ``all`` verdict by run index."""
     by_id = {r.run_id: r for r in plan.runs}
     rows = [row for row in read_runs(db) if row["run_id"] in by_id]
     done = [row for row in rows if row["status"] == "done"]
@@ -107,6 +108,7 @@ def summarise_variant(plan: SweepPlan, db: Path) -> dict[str, Any]:
             metrics[key] = {**_spread(vals), "missing": len(done) - len(vals)}
     return {
         "runs": len(plan.runs),
+        "simulation_time_s": float(sum(row["wall_time_s"] or 0.0 for row in done)),
         "done": len(done),
         "failed": sum(row["status"] == "failed" for row in rows),
         "success": success,
@@ -151,7 +153,7 @@ def run_variant_sweeps(
             {
                 "name": name,
                 "db": str(db.relative_to(folder)),
-                "wall_time_s": result.wall_time_s,
+                "invocation_wall_time_s": result.wall_time_s,
                 **summary,
             }
         )

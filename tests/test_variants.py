@@ -1,0 +1,252 @@
+"""The [controller] variants: off means SPEC §1 bit for bit; each weakness and each fix shown
+on the scenario made for it; the pure terms against their formulas."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import uavform
+from uavform import engine, step_numpy
+from uavform.cbf import barrier_rows
+from uavform.command_terms import escape_term, limit_accel
+from uavform.formation_aware import FormationAwareFlag
+from uavform.params import BatchParams
+from uavform.scenario import ScenarioError, dump_scenario, load_scenario
+
+BASELINE = json.loads((Path(__file__).parent / "data" / "baseline_hashes.json").read_text())
+ARRAYS = ("position", "velocity", "command", "offset", "leader_position", "mode", "centre_error")
+
+
+def _digest(a: np.ndarray) -> str:
+    return hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()
+
+
+# -- off means SPEC §1 exactly ----------------------------------------------------------------
+@pytest.mark.parametrize("name", sorted(BASELINE["scenarios"]))
+def test_all_options_off_is_the_engine_before_the_variants(name: str) -> None:
+    """Arrays of the numpy path equal those of commit 49cdf5c (tests/data/make_baseline.py)."""
+    ref = BASELINE["scenarios"][name]
+    run = uavform.simulate(
+        load_scenario(name, {"simulation.duration": ref["duration"]}), backend="numpy"
+    )
+    for key in ARRAYS:
+        assert _digest(getattr(run, key)) == ref[key], key
+
+
+def test_plain_member_of_a_mixed_batch_is_unchanged() -> None:
+    """A member with every option off, batched with one that turns them on (so the batch
+    takes the variant path), gives the same arrays as alone."""
+    plain = load_scenario("paper", {"simulation.duration": 5.0})
+    varied = plain.with_overrides(
+        {"controller.detection": "formation-aware", "controller.escape_gain": 1.0,
+         "controller.accel_max": 30.0}
+    )  # fmt: skip
+    alone = uavform.simulate(plain, backend="numpy")
+    mixed, other = engine.simulate_batch([plain, varied], backend="numpy")
+    for key in ARRAYS:
+        assert np.array_equal(getattr(mixed, key), getattr(alone, key)), key
+    assert not np.array_equal(other.command, alone.command)
+
+
+@pytest.mark.parametrize("backend", ["numba", "auto", "numpy"])
+def test_variants_always_take_the_numpy_path(backend: str) -> None:
+    sc = load_scenario("paper", {"controller.escape_gain": 0.5})
+    params = BatchParams.from_scenarios([sc] * 40)  # 200 agents: auto would pick numba
+    assert not params.controller_plain
+    assert engine._backend(backend, params) is step_numpy
+
+
+def test_unknown_backend_is_still_refused_with_variants() -> None:
+    params = BatchParams.from_scenarios([load_scenario("paper", {"controller.accel_max": 5.0})])
+    with pytest.raises(ValueError, match="backend"):
+        engine._backend("gpu", params)
+
+
+# -- the scenario section ---------------------------------------------------------------------
+def test_default_section_is_left_out_of_the_resolved_file() -> None:
+    sc = load_scenario("paper")
+    assert sc.controller.plain and "[controller]" not in dump_scenario(sc)
+
+
+def test_section_round_trips(tmp_path: Path) -> None:
+    sc = load_scenario(
+        "paper",
+        {"controller.safety_filter": "cbf", "controller.cbf_margin": 2.0,
+         "controller.accel_max": 19.6, "controller.switching": "fixed-v"},
+    )  # fmt: skip
+    path = tmp_path / "s.toml"
+    path.write_text(dump_scenario(sc))
+    again = load_scenario(path)
+    assert again.controller == sc.controller and not again.controller.plain
+
+
+@pytest.mark.parametrize(
+    ("overrides", "expected"),
+    [
+        ({"controller.switching": "zigzag"}, "controller.switching"),
+        ({"controller.accel_max": -1.0}, "controller.accel_max: must be > 0"),
+        ({"controller.colour": 1}, "controller.colour: unknown key"),
+        (
+            {"controller.escape_gain": 1.0, "controller.safety_filter": "cbf"},
+            "escape_gain: must be 0 when safety_filter",
+        ),
+    ],
+    ids=["switching", "accel_max", "unknown", "escape-with-cbf"],
+)
+def test_bad_section_is_refused(overrides: dict[str, object], expected: str) -> None:
+    with pytest.raises(ScenarioError) as err:
+        load_scenario("paper", overrides)
+    assert any(expected in line and line.startswith("error: --set") for line in err.value.lines)
+
+
+# -- switching modes --------------------------------------------------------------------------
+@pytest.mark.parametrize(("mode", "share"), [("fixed-v", 0.0), ("single-file", 1.0)])
+def test_switching_mode_fixes_the_flag(mode: str, share: float) -> None:
+    run = uavform.simulate(load_scenario("paper", {"controller.switching": mode}))
+    assert run.metrics()["single_file_fraction"] == share
+    assert run.metrics()["mode_switches"] == 0
+
+
+# -- formation-aware detection ----------------------------------------------------------------
+#: Far side of the long passage's last pair of spheres (centre x = 350 m, radius 25 m), m.
+LONG_PASSAGE_END = 375.0
+
+
+def _rear_at_window_end(run: uavform.Run) -> tuple[float, float]:
+    """``(t_off, x of the rearmost UAV at t_off)`` of the first single-file window."""
+    t_off = run.metrics()["single_file_windows"][0][1]
+    k = int(np.flatnonzero(np.isclose(run.t, t_off))[0])
+    return t_off, float(run.position[k, :, 0].min())
+
+
+def test_long_passage_leader_flag_restores_the_v_with_the_rear_still_inside() -> None:
+    run = uavform.simulate(load_scenario("long-passage"))
+    _, rear = _rear_at_window_end(run)
+    assert rear < LONG_PASSAGE_END - 25.0  # deep between the walls
+
+
+def test_long_passage_formation_aware_keeps_the_file_until_every_uav_has_passed() -> None:
+    sc = load_scenario("long-passage", {"controller.detection": "formation-aware"})
+    run = uavform.simulate(sc)
+    t_off, rear = _rear_at_window_end(run)
+    assert rear > LONG_PASSAGE_END + sc.controller.release_margin
+    assert run.metrics()["mode_switches"] == 2  # one window: on, off
+    # the release is held hold_time s: the rear passed the release line that long before t_off
+    k_pass = int(np.argmax(run.position[:, :, 0].min(axis=1) > LONG_PASSAGE_END + 5.0))
+    assert t_off - run.t[k_pass] == pytest.approx(sc.controller.hold_time, abs=0.011)
+
+
+def test_formation_aware_flag_ignores_a_chattering_leader_flag() -> None:
+    """Hysteresis: a leader flag toggling every sample while a UAV is inside keeps the flag
+    on; after the UAV passes, the flag turns off exactly hold_time later."""
+    sc = load_scenario(
+        "narrow-passage",
+        {"controller.detection": "formation-aware", "controller.hold_time": 0.05,
+         "formation.count": 1},
+    )  # fmt: skip
+    P = BatchParams.from_scenarios([sc])
+    flag = FormationAwareFlag(P)
+    leader = np.array([[100.0, 0.0, 20.0]])  # both spheres valid ahead of it
+    inside = np.array([[[120.0, 0.0, 20.0]]])
+    passed = np.array([[[147.7 + 49.64 + 5.0 + 0.1, 0.0, 20.0]]])
+    out = [bool(flag.update(inside, leader, np.array([k % 2 == 0]))[0]) for k in range(10)]
+    assert out == [True] * 10
+    after = [bool(flag.update(passed, leader, np.array([False]))[0]) for _ in range(8)]
+    assert after == [True] * 5 + [False] * 3  # on for 0.05 s = 5 samples of 0.01 s, then off
+
+
+# -- acceleration limit -----------------------------------------------------------------------
+def test_accel_limit_is_never_exceeded() -> None:
+    bound = 19.6133
+    run = uavform.simulate(load_scenario("paper", {"controller.accel_max": bound}))
+    assert np.linalg.norm(run.command, axis=-1).max() <= bound * (1 + 1e-12)
+    assert run.metrics()["peak_control_accel"] == pytest.approx(bound, rel=1e-9)
+
+
+def test_limit_accel_keeps_direction_and_small_commands() -> None:
+    u = np.array([[[3.0, 4.0, 0.0], [0.3, 0.0, 0.4]]])
+    out = limit_accel(u, np.array([1.0]))
+    np.testing.assert_allclose(out[0, 0], [0.6, 0.8, 0.0], rtol=1e-15)
+    assert np.array_equal(out[0, 1], u[0, 1])
+    assert np.array_equal(limit_accel(u, np.array([np.inf])), u)
+
+
+# -- escape term ------------------------------------------------------------------------------
+D_R = np.array([[0.0, 1.0, 0.0]])
+D_U = np.array([[0.0, 0.0, 1.0]])
+
+
+def test_escape_term_is_tangential_with_the_stated_magnitude() -> None:
+    track = np.array([[[10.0, 2.0, 0.0]]])
+    rep = np.array([[[-6.0, 0.0, 0.0]]])
+    e = escape_term(track, rep, np.array([2.0]), D_R, D_U)[0, 0]
+    cos = -10.0 / np.hypot(10.0, 2.0)
+    np.testing.assert_allclose(e, 2.0 * 6.0 * -cos * np.array([0.0, 1.0, 0.0]), rtol=1e-12)
+    assert abs(e @ rep[0, 0]) < 1e-12
+
+
+def test_escape_term_head_on_turns_about_the_vertical() -> None:
+    e = escape_term(
+        np.array([[[5.0, 0.0, 0.0]]]), np.array([[[-3.0, 0.0, 0.0]]]), np.array([1.0]), D_R, D_U
+    )[0, 0]
+    np.testing.assert_allclose(e, [0.0, -3.0, 0.0], atol=1e-12)  # d_u × (−x) = −y
+
+
+@pytest.mark.parametrize(
+    "rep", [[4.0, 1.0, 0.0], [0.0, 3.0, 0.0], [0.0, 0.0, 0.0]], ids=["along", "across", "none"]
+)
+def test_escape_term_is_zero_unless_repulsion_opposes_tracking(rep: list[float]) -> None:
+    e = escape_term(np.array([[[5.0, 0.0, 0.0]]]), np.array([[rep]]), np.array([1.0]), D_R, D_U)
+    assert np.array_equal(e, np.zeros((1, 1, 3)))
+
+
+def test_escape_clears_the_head_on_obstacle() -> None:
+    paper = uavform.simulate(load_scenario("head-on")).metrics()
+    escape = uavform.simulate(load_scenario("head-on", {"controller.escape_gain": 1.0}))
+    assert paper["obstacle_contacts"] > 0
+    assert escape.metrics()["obstacle_contacts"] == 0
+
+
+# -- CBF-QP filter ----------------------------------------------------------------------------
+def test_barrier_rows_are_the_second_derivative_condition() -> None:
+    """``A u − b`` equals ``ḧ + k1 ḣ + k0 h`` of the barriers, by finite differences along the
+    double integrator ``p(t) = p + v t + u t²/2``."""
+    rng = np.random.default_rng(7)
+    p, v, u = rng.normal(size=(3, 3)) * 10, rng.normal(size=(3, 3)) * 5, rng.normal(size=(3, 3))
+    c, rho = np.array([[30.0, 0.0, 0.0]]), np.array([4.0])
+    k1, k0, margin, ds = 3.0, 2.0, 1.0, 8.0
+    a, b = barrier_rows(p, v, c, rho, margin, ds, k1, k0, reach=1e9)
+
+    def barriers(t: float) -> np.ndarray:
+        q = p + v * t + 0.5 * u * t * t
+        obs = np.sum((q - c[0]) ** 2, axis=1) - (rho[0] + margin) ** 2
+        iu, im = np.triu_indices(3, k=1)
+        pairs = np.sum((q[iu] - q[im]) ** 2, axis=1) - ds**2
+        return np.concatenate([obs, pairs])
+
+    h = 1e-3
+    h0, hp, hm = barriers(0.0), barriers(h), barriers(-h)
+    expected = (hp - 2 * h0 + hm) / h**2 + k1 * (hp - hm) / (2 * h) + k0 * h0
+    np.testing.assert_allclose(a @ u.reshape(-1) - b, expected, rtol=1e-6, atol=1e-5)
+
+
+def test_barrier_rows_keep_only_what_is_in_range() -> None:
+    p = np.array([[0.0, 0.0, 0.0], [100.0, 0.0, 0.0]])
+    a, b = barrier_rows(p, np.zeros((2, 3)), np.array([[20.0, 0.0, 0.0]]), np.array([5.0]),
+                        1.0, 8.0, 4.0, 4.0, reach=50.0)  # fmt: skip
+    # UAV 0's surface distance is 15 m (in range), UAV 1's 75 m and the pair's 100 m (not)
+    assert a.shape == (1, 6) and b.shape == (1,)
+    assert np.array_equal(a[0, 3:], np.zeros(3))
+
+
+def test_cbf_keeps_the_margin_on_paper() -> None:
+    sc = load_scenario("paper", {"controller.safety_filter": "cbf"})
+    m = uavform.simulate(sc).metrics()
+    assert m["min_obstacle_clearance"] >= sc.controller.cbf_margin - 1e-6
+    assert m["min_separation"] >= sc.control.d_col - 1e-6
+    assert m["obstacle_contacts"] == 0
