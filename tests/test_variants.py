@@ -125,7 +125,7 @@ def _rear_at_window_end(run: uavform.Run) -> tuple[float, float]:
 
 
 def test_long_passage_leader_flag_restores_the_v_with_the_rear_still_inside() -> None:
-    run = uavform.simulate(load_scenario("long-passage"))
+    run = uavform.simulate(load_scenario("long-passage"), backend="numpy")
     _, rear = _rear_at_window_end(run)
     assert rear < LONG_PASSAGE_END - 25.0  # deep between the walls
 
@@ -206,7 +206,7 @@ def test_escape_term_is_zero_unless_repulsion_opposes_tracking(rep: list[float])
 
 
 def test_escape_clears_the_head_on_obstacle() -> None:
-    paper = uavform.simulate(load_scenario("head-on")).metrics()
+    paper = uavform.simulate(load_scenario("head-on"), backend="numpy").metrics()
     escape = uavform.simulate(load_scenario("head-on", {"controller.escape_gain": 1.0}))
     assert paper["obstacle_contacts"] > 0
     assert escape.metrics()["obstacle_contacts"] == 0

@@ -10,6 +10,7 @@ on the fly. :func:`simulate` is a batch of one: there is no second copy of the p
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -19,11 +20,13 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from uavform.forces import tracking_term
 from uavform.geometry import offsets_to_world
-from uavform.metrics import MetricsAccumulator
+from uavform.metrics import MetricsAccumulator, SampleMeasures, UavReducer, close_pairs
 from uavform.params import BatchParams
 from uavform.run import Run
 from uavform.scenario import Scenario
+from uavform.step_numpy import Sample
 from uavform.variant_hooks import VariantHooks
 
 __all__ = [
@@ -46,8 +49,9 @@ Backend = Literal["auto", "numpy", "numba"]
 BACKENDS = {"numpy": "uavform.step_numpy", "numba": "uavform.step_numba"}
 
 
-#: ``auto`` compiles only when a batch holds at least this many agents (B × N): below it, the
-#: numpy path finishes before numba would have loaded its cache, let alone compiled.
+#: ``auto`` takes the compiled per-sample kernels (scenarios too large for the fused loop)
+#: only when a batch holds at least this many agents (B × N): below it, the numpy path
+#: finishes before numba would have loaded its cache, let alone compiled.
 AUTO_NUMBA_AGENTS = 64
 
 
@@ -57,12 +61,14 @@ def _backend(name: str, params: BatchParams) -> ModuleType:
         # reference path, whichever backend was asked for (same model, so same numbers)
         return importlib.import_module(BACKENDS["numpy"])
     if name == "auto":
-        if params.batch * params.count < AUTO_NUMBA_AGENTS:
-            return importlib.import_module(BACKENDS["numpy"])
         try:
-            return importlib.import_module(BACKENDS["numba"])
+            compiled = importlib.import_module(BACKENDS["numba"])
+            fused = importlib.import_module("uavform.fused")
         except ImportError:  # numba not installed: the reference path gives the same numbers
             return importlib.import_module(BACKENDS["numpy"])
+        if fused.fits(params) or params.batch * params.count >= AUTO_NUMBA_AGENTS:
+            return compiled
+        return importlib.import_module(BACKENDS["numpy"])
     if name not in BACKENDS:
         raise ValueError(f"`backend` must be one of auto, {', '.join(BACKENDS)} (got {name!r})")
     return importlib.import_module(BACKENDS[name])
@@ -95,6 +101,32 @@ def _recorded_steps(params: BatchParams, every: int, record: bool) -> NDArray[np
         return np.zeros(0, dtype=np.int64)
     ks = np.arange(0, params.steps + 1, every, dtype=np.int64)
     return np.union1d(ks, params.steps_each)
+
+
+def _norm(x: Array) -> Array:
+    return np.asarray(np.linalg.norm(x, axis=-1))
+
+
+def _measure(
+    P: BatchParams, reducer: UavReducer, p: Array, v: Array, desired: Array, s: Sample
+) -> SampleMeasures:
+    """The per-sample reductions of one sample (``T = 1``) for the metrics."""
+    tracking = tracking_term(p, v, desired, s.leader_velocity, P.kp, P.kv)
+    close = np.zeros(P.batch, dtype=np.int64)
+    near = np.flatnonzero(s.min_separation < P.d_col)  # pairs are counted only where any is close
+    if near.size:
+        close[near] = close_pairs(p[near], P.d_col[near], P.uav_mask[near])
+    return reducer.reduce(
+        _norm(s.command)[None],
+        _norm(tracking)[None],
+        _norm(v)[None],
+        _norm(p - desired)[None],
+        _norm(v - s.leader_velocity[:, None, :])[None],
+        s.clearance[None],
+        s.min_separation[None],
+        close[None],
+        s.mode[None],
+    )
 
 
 def run_batch(
@@ -131,10 +163,19 @@ def run_batch(
         centre_error=np.empty((S, B)),
         metrics=MetricsAccumulator(P.dt, P.steps_each, P.uav_mask),
     )
+    fused = importlib.import_module("uavform.fused") if step.__name__ == BACKENDS["numba"] else None
+    if fused is not None and fused.fits(P):  # the whole run in one compiled loop
+        fields = ("position", "velocity", "command", "offset", "leader_position",
+                  "leader_velocity", "mode", "centre_error")  # fmt: skip
+        slots = np.full(K + 1, -1, dtype=np.int64)
+        slots[steps] = np.arange(S)
+        metrics = fused.run_fused(P, slots, {f: getattr(rec, f) for f in fields}, progress)
+        return dataclasses.replace(rec, metrics=metrics)
     p_l = P.start.copy()
     p = p_l[:, None, :] + offsets_to_world(P.v_shape, P.d_f, P.d_r, P.d_u)
     v = np.broadcast_to(P.v_ref[:, None, None] * P.d_f[:, None, :], (B, N, 3)).copy()
     o_prev = P.v_shape
+    reducer = UavReducer(P.dt, P.uav_mask)
     hooks = None if P.controller_plain else VariantHooks(P)  # [controller] variants' state
     for k in range(K + 1):
         s = (
@@ -143,16 +184,7 @@ def run_batch(
             else step.sample(P, p, v, p_l, o_prev, hooks)
         )
         desired = p_l[:, None, :] + s.offset
-        rec.metrics.update(
-            k,
-            np.linalg.norm(s.command, axis=-1)[None],
-            np.linalg.norm(v, axis=-1)[None],
-            np.linalg.norm(p - desired, axis=-1)[None],
-            np.linalg.norm(v - s.leader_velocity[:, None, :], axis=-1)[None],
-            s.mode[None],
-            s.min_separation[None],
-            s.clearance[None],
-        )
+        rec.metrics.update(k, _measure(P, reducer, p, v, desired, s))
         i = slot.get(k)
         if i is not None:
             rec.position[i], rec.velocity[i], rec.command[i], rec.offset[i] = (
