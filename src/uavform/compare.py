@@ -211,6 +211,12 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
+def _recoveries(times: list[float | None] | None) -> str:
+    if not times:
+        return "none"
+    return "; ".join("–" if t is None else f"{t:.2f}" for t in times)
+
+
 def comparison_markdown(data: Mapping[str, Any]) -> str:
     """``comparison.md``: the variants and their overrides, the metrics side by side (one
     column per variant) and, for a sweep, success rates with Wilson 95 % intervals."""
@@ -231,6 +237,9 @@ def comparison_markdown(data: Mapping[str, Any]) -> str:
         lines.append(f"| {label} | {unit} | {cells} |")
     windows = " | ".join(_cell(v["metrics"].get("single_file_windows")) for v in variants)
     lines.append(f"| Single-file windows | s | {windows} |")
+    if any("recovery_times" in v["metrics"] for v in variants):
+        rec = " | ".join(_recoveries(v["metrics"].get("recovery_times")) for v in variants)
+        lines.append(f"| Recovery after each window (–: not recovered) | s | {rec} |")
     sweep = data.get("sweep")
     if sweep is not None:
         from uavform.compare_sweep import sweep_markdown

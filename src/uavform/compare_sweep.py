@@ -57,6 +57,10 @@ SWEEP_METRICS: tuple[str, ...] = (
 )
 
 
+#: Metrics whose worst value over the runs is the smallest.
+_LOW_IS_BAD = frozenset({"min_obstacle_clearance", "min_separation"})
+
+
 def variant_plan(plan: SweepPlan, name: str, limit: int | None = None) -> SweepPlan:
     """The runs of ``plan`` (the first ``limit``; ``None``: all) with variant ``name`` applied;
     named ``<sweep>-<variant>``. Raises :class:`~uavform.scenario.ScenarioError` when a run's
@@ -213,7 +217,8 @@ def sweep_markdown(sweep: Mapping[str, Any]) -> list[str]:
         lines.append(f"| {v['name']} | {v['done']} | {v['failed']} | {' | '.join(cells)} | "
                      f"{paired} |")  # fmt: skip
     keys = [k for k in SWEEP_METRICS if any(k in v["metrics"] for v in variants)]
-    lines += ["", "Median over the runs (maximum in brackets):", ""]
+    lines += ["", "Median over the runs (in brackets the worst run: the minimum of a clearance or "
+              "separation, the maximum of anything else):", ""]  # fmt: skip
     lines += ["| variant | " + " | ".join(keys) + " |", "|---|" + "---:|" * len(keys)]
     for v in variants:
         cells = []
@@ -222,7 +227,8 @@ def sweep_markdown(sweep: Mapping[str, Any]) -> list[str]:
             if m is None or m["n"] == 0:
                 cells.append("–")
             else:
-                cells.append(f"{m['median']:.3g} ({m['max']:.3g})")
+                worst = m["min"] if k in _LOW_IS_BAD else m["max"]
+                cells.append(f"{m['median']:.3g} ({worst:.3g})")
         lines.append(f"| {v['name']} | " + " | ".join(cells) + " |")
     return lines
 
