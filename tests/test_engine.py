@@ -294,7 +294,14 @@ def test_builtin_runs_repeat_bit_for_bit(builtin_run: Run) -> None:
         assert a.dtype == b.dtype and np.array_equal(a, b), name
 
 
+#: Built-ins made to show a failure of the paper's controller: they touch an obstacle on
+#: purpose (tests/test_variants.py checks that they do, and that a variant avoids it).
+SHOWS_A_FAILURE = frozenset({"head-on"})
+
+
 def test_builtin_runs_keep_clear_of_obstacles(builtin_run: Run) -> None:
+    if builtin_run.scenario.name in SHOWS_A_FAILURE:
+        pytest.skip("made to show the paper's head-on contact (docs/comparison.md)")
     for ob in builtin_run.scenario.obstacles:
         d = np.linalg.norm(builtin_run.position - np.array(ob.center), axis=-1) - ob.radius
         assert d.min() > 0.0

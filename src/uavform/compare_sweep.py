@@ -53,6 +53,7 @@ SWEEP_METRICS: tuple[str, ...] = (
     "recovery_time_max",
     "mode_switches",
     "chattering_switches",
+    "single_file_fraction",
     "stalls",
 )
 
