@@ -250,3 +250,30 @@ def test_cbf_keeps_the_margin_on_paper() -> None:
     assert m["min_obstacle_clearance"] >= sc.controller.cbf_margin - 1e-6
     assert m["min_separation"] >= sc.control.d_col - 1e-6
     assert m["obstacle_contacts"] == 0
+
+
+def test_cbf_filter_is_the_projection_on_one_constraint() -> None:
+    """One UAV, one obstacle in range: the QP's solution is the nominal command projected onto
+    the half-space ``a·u ≥ b`` (closed form); a command already inside is returned as it is."""
+    from uavform.cbf import CbfStats, cbf_filter
+
+    sc = load_scenario(
+        "open-field",
+        {"formation.count": 1, "controller.safety_filter": "cbf",
+         "obstacles": [{"center": [60.0, 5.0, 20.0], "radius": 10.0}]},
+    )  # fmt: skip
+    P = BatchParams.from_scenarios([sc])
+    p = np.array([[[30.0, 0.0, 20.0]]])
+    v = np.array([[[25.0, 0.0, 0.0]]])
+    stats = CbfStats(np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64))
+    a, b = barrier_rows(p[0], v[0], np.array([[60.0, 5.0, 20.0]]), np.array([10.0]), 1.0, 8.0,
+                        4.0, 4.0, 50.0)  # fmt: skip
+    unsafe = np.array([[[5.0, 0.0, 0.0]]])
+    assert a[0] @ unsafe[0, 0] < b[0]
+    expected = unsafe[0, 0] + (b[0] - a[0] @ unsafe[0, 0]) / (a[0] @ a[0]) * a[0]
+    out = cbf_filter(P, p, v, unsafe, stats)
+    np.testing.assert_allclose(out[0, 0], expected, rtol=1e-6, atol=1e-6)
+    assert stats.solved[0] == 1 and stats.failed[0] == 0
+    safe = expected[None, None, :] + 0.5 * a[0][None, None, :] / np.linalg.norm(a[0])
+    assert np.array_equal(cbf_filter(P, p, v, safe, stats), safe)
+    assert stats.solved[0] == 1  # no QP for a command that already meets the constraint
