@@ -1,6 +1,7 @@
 """Write tests/data/baseline_hashes.json: sha256 of the numpy-path arrays of every built-in
-scenario (paper whole, swarm its first 1 s, the others their first 4 s), as computed by the engine *before* the controller
-variants existed. Run once from a checkout of that commit (49cdf5c):
+scenario (paper whole, swarm its first 1 s, the others their first 4 s), as computed by the
+engine *before* the controller variants existed. Run once from a checkout of that commit
+(49cdf5c):
 
     PYTHONPATH=src python tests/data/make_baseline.py
 
