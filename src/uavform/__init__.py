@@ -5,6 +5,8 @@ between a V-shape and a single file, avoids obstacles with a regularised artific
 field, keeps UAVs apart and bounds speed (SPEC §1). Importing the package does no work.
 """
 
+from uavform.compare import VARIANTS, compare_scenario
+from uavform.controller_options import ControllerOptions
 from uavform.engine import simulate
 from uavform.run import Run, RunFolderError, load_run
 from uavform.scenario import (
@@ -18,12 +20,15 @@ from uavform.scenario import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "VARIANTS",
+    "ControllerOptions",
     "Run",
     "RunFolderError",
     "Scenario",
     "ScenarioError",
     "__version__",
     "builtin_scenarios",
+    "compare_scenario",
     "dump_scenario",
     "load_run",
     "load_scenario",
