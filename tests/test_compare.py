@@ -110,3 +110,12 @@ def test_compare_refuses_bad_input(capsys: pytest.CaptureFixture[str]) -> None:
     err = capsys.readouterr().err
     assert "unknown variant 'nope'" in err and "--runs: needs --sweep" in err
     assert "is not a uavform comparison" in err and "Traceback" not in err
+
+
+def test_compare_refuses_a_folder_of_another_sweep(tmp_path: Path) -> None:
+    sweep = tmp_path / "tiny.toml"
+    sweep.write_text('base = "open-field"\nsamples = 3\n[set]\n"simulation.duration" = 1.0\n')
+    base = ["compare", "open-field", "--variants", "paper", "--sweep", str(sweep),
+            "--engine", "inline", "--no-figures", "--out", "c"]  # fmt: skip
+    assert main([*base, "--runs", "2"]) == 0
+    assert main([*base, "--runs", "3"]) == 2  # other runs: its database belongs to another plan

@@ -29,6 +29,7 @@ from uavform.compare import (
 from uavform.scenario import ScenarioError, load_scenario, parse_override
 from uavform.sweep.engines import Engine, InlineEngine, LocalEngine
 from uavform.sweep.runner import Tally
+from uavform.sweep.store import StoreError
 
 __all__ = ["compare"]
 
@@ -140,9 +141,14 @@ def compare(
                 if bar is not None:
                     bar(f"sweep {name}", t.finished, t.total)
 
-            sweep_summary = run_variant_sweeps(
-                plan, names, folder, eng, limit=runs, batch_size=batch_size, progress=tally
-            )
+            try:
+                sweep_summary = run_variant_sweeps(
+                    plan, names, folder, eng, limit=runs, batch_size=batch_size, progress=tally
+                )
+            except StoreError as exc:  # a database of another sweep (or --runs) in the folder
+                raise ScenarioError(
+                    [f"error: --out: {exc} (a comparison folder holds one sweep: choose --out)"]
+                ) from None
     data = comparison_data(sc, results, sweep_summary)
     sweep_figure = None
     if sweep_summary is not None:
