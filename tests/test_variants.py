@@ -277,3 +277,14 @@ def test_cbf_filter_is_the_projection_on_one_constraint() -> None:
     safe = expected[None, None, :] + 0.5 * a[0][None, None, :] / np.linalg.norm(a[0])
     assert np.array_equal(cbf_filter(P, p, v, safe, stats), safe)
     assert stats.solved[0] == 1  # no QP for a command that already meets the constraint
+
+
+def test_cbf_head_on_needs_room_to_brake() -> None:
+    """Head-on, the filter's correction is braking: with the speed floor of the scenario
+    (10 m/s) the UAV still reaches the obstacle; with v_min = 0 the margin holds."""
+    floor = load_scenario("head-on", {"controller.safety_filter": "cbf"})
+    assert uavform.simulate(floor).metrics()["obstacle_contacts"] > 0
+    free = floor.with_overrides({"control.speed_min": 0.0})
+    m = uavform.simulate(free).metrics()
+    assert m["obstacle_contacts"] == 0
+    assert m["min_obstacle_clearance"] >= free.controller.cbf_margin - 1e-3
