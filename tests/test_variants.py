@@ -93,7 +93,7 @@ def test_section_round_trips(tmp_path: Path) -> None:
         ({"controller.colour": 1}, "controller.colour: unknown key"),
         (
             {"controller.escape_gain": 1.0, "controller.safety_filter": "cbf"},
-            "escape_gain: must be 0 when safety_filter",
+            "controller.escape_gain: must be 0 when safety_filter",
         ),
     ],
     ids=["switching", "accel_max", "unknown", "escape-with-cbf"],
@@ -288,3 +288,15 @@ def test_cbf_head_on_needs_room_to_brake() -> None:
     m = uavform.simulate(free).metrics()
     assert m["obstacle_contacts"] == 0
     assert m["min_obstacle_clearance"] >= free.controller.cbf_margin - 1e-3
+
+
+def test_cbf_without_osqp_is_refused_at_load(monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "osqp" else real(name, *a)
+    )
+    with pytest.raises(ScenarioError) as err:
+        load_scenario("paper", {"controller.safety_filter": "cbf"})
+    assert any("needs the optional package osqp" in line for line in err.value.lines)

@@ -9,13 +9,14 @@ SPEC §1. Nothing here computes physics; the variants themselves are in
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 if TYPE_CHECKING:
     from uavform.scenario import Scenario
@@ -57,10 +58,10 @@ class ControllerOptions(BaseModel):
         0.5, ge=0, description="formation-aware: time the release must hold before the V, s"
     )
     accel_max: float | None = Field(None, gt=0, description="bound on ‖u_i‖, m/s² (None: off)")
-    escape_gain: float = Field(0.0, ge=0, description="escape-term gain k_esc, 1 (0: off)")
     safety_filter: Literal["none", "cbf"] = Field(
         "none", description="none: APF (SPEC); cbf: CBF-QP filter instead of the APF terms"
     )
+    escape_gain: float = Field(0.0, ge=0, description="escape-term gain k_esc, 1 (0: off)")
     cbf_margin: float = Field(1.0, ge=0, description="CBF obstacle margin δ beyond ρ_j, m")
     cbf_pair_distance: float | None = Field(
         None, gt=0, description="CBF pair distance d_s, m (None: control.d_col)"
@@ -69,14 +70,22 @@ class ControllerOptions(BaseModel):
     cbf_k0: float = Field(4.0, gt=0, description="CBF gain k0 on h, 1/s²")
     cbf_range: float = Field(50.0, gt=0, description="CBF sensing radius, m")
 
-    @model_validator(mode="after")
-    def _escape_needs_apf(self) -> ControllerOptions:
-        if self.escape_gain > 0 and self.safety_filter != "none":
+    @field_validator("safety_filter")
+    @classmethod
+    def _solver_installed(cls, value: str) -> str:
+        if value == "cbf" and importlib.util.find_spec("osqp") is None:
+            raise ValueError("'cbf' needs the optional package osqp (pip install 'uavform[cbf]')")
+        return value
+
+    @field_validator("escape_gain")
+    @classmethod
+    def _escape_needs_apf(cls, value: float, info: ValidationInfo) -> float:
+        if value > 0 and info.data.get("safety_filter", "none") != "none":
             raise ValueError(
-                "escape_gain: must be 0 when safety_filter is not 'none' (the escape term "
-                f"turns the APF repulsion, which the filter replaces) (got {self.escape_gain:g})"
+                "must be 0 when safety_filter is not 'none' (the escape term turns the APF "
+                "repulsion, which the filter replaces)"
             )
-        return self
+        return value
 
     @property
     def plain(self) -> bool:
