@@ -300,3 +300,14 @@ def test_cbf_without_osqp_is_refused_at_load(monkeypatch: pytest.MonkeyPatch) ->
     with pytest.raises(ScenarioError) as err:
         load_scenario("paper", {"controller.safety_filter": "cbf"})
     assert any("needs the optional package osqp" in line for line in err.value.lines)
+
+
+def test_escape_removes_the_head_on_stall_when_uavs_may_stop() -> None:
+    """Without a speed floor the paper's APF stalls UAV 1 in front of the head-on sphere (the
+    repulsion cancels tracking); the escape term turns it aside instead."""
+    stop = {"control.speed_min": 0.0}
+    paper = uavform.simulate(load_scenario("head-on", stop), backend="numpy").metrics()
+    escape = uavform.simulate(load_scenario("head-on", {**stop, "controller.escape_gain": 1.0}))
+    assert paper["stalls"] >= 1
+    assert escape.metrics()["stalls"] == 0
+    assert escape.metrics()["obstacle_contacts"] == 0
