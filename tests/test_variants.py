@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import uavform
 from uavform import engine, step_numpy
@@ -311,3 +313,31 @@ def test_escape_removes_the_head_on_stall_when_uavs_may_stop() -> None:
     assert paper["stalls"] >= 1
     assert escape.metrics()["stalls"] == 0
     assert escape.metrics()["obstacle_contacts"] == 0
+
+
+_VEC = st.lists(st.floats(-1e3, 1e3), min_size=3, max_size=3)
+
+
+@given(track=_VEC, rep=_VEC, gain=st.floats(0.0, 10.0))
+def test_escape_term_properties(track: list[float], rep: list[float], gain: float) -> None:
+    """Perpendicular to the repulsion, zero unless it opposes tracking, magnitude
+    ``k_esc ‖F_rep‖ (−cos θ)``."""
+    t, r = np.array([[track]]), np.array([[rep]])
+    e = escape_term(t, r, np.array([gain]), D_R, D_U)[0, 0]
+    tn, rn = np.linalg.norm(track), np.linalg.norm(rep)
+    if tn == 0.0 or rn == 0.0 or np.dot(track, rep) >= 0.0:
+        assert np.array_equal(e, np.zeros(3))
+        return
+    cos = np.dot(track, rep) / (tn * rn)
+    assert np.linalg.norm(e) == pytest.approx(gain * rn * -cos, rel=1e-9, abs=1e-9)
+    assert abs(np.dot(e, rep)) <= 1e-9 * max(1.0, np.linalg.norm(e) * rn)
+
+
+@given(u=_VEC, bound=st.floats(1e-3, 1e3))
+def test_limit_accel_properties(u: list[float], bound: float) -> None:
+    out = limit_accel(np.array([[u]]), np.array([bound]))[0, 0]
+    assert np.linalg.norm(out) <= bound * (1 + 1e-12)
+    if np.linalg.norm(u) <= bound:
+        assert np.array_equal(out, np.array(u))
+    else:
+        np.testing.assert_allclose(np.cross(out, u), 0.0, atol=1e-9 * np.linalg.norm(u) ** 2)
