@@ -341,3 +341,40 @@ def test_limit_accel_properties(u: list[float], bound: float) -> None:
         assert np.array_equal(out, np.array(u))
     else:
         np.testing.assert_allclose(np.cross(out, u), 0.0, atol=1e-9 * np.linalg.norm(u) ** 2)
+
+
+# -- composed with the disturbances of issue 8 ------------------------------------------------
+ZERO_DISTURBANCES = {
+    "disturbances.noise.position": 0.0,
+    "disturbances.noise.velocity": 0.0,
+    "disturbances.wind.drag": 0.0,
+    "disturbances.link.delay": 0.0,
+    "disturbances.actuator.lag": 0.0,
+}
+
+
+@pytest.mark.parametrize(
+    "variant",
+    [{"controller.detection": "formation-aware"}, {"controller.escape_gain": 1.0},
+     {"controller.accel_max": 19.6133}, {"controller.safety_filter": "cbf"}],
+    ids=["formation-aware", "escape", "accel-limit", "cbf"],
+)  # fmt: skip
+def test_variants_on_the_disturbed_path_with_zero_disturbances(variant: dict[str, object]) -> None:
+    """The disturbed path (issue 8) with every disturbance zero runs a variant exactly as the
+    plain path does: the variants hook into both at the same points."""
+    sc = load_scenario("paper", {"simulation.duration": 8.0, **variant})
+    zero = sc.with_overrides(ZERO_DISTURBANCES)
+    assert not BatchParams.from_scenarios([zero]).undisturbed
+    a, b = uavform.simulate(sc, backend="numpy"), uavform.simulate(zero, backend="numpy")
+    for key in ("position", "velocity", "command", "mode"):
+        assert np.array_equal(getattr(a, key), getattr(b, key)), key
+
+
+def test_a_variant_under_noise_runs_and_repeats() -> None:
+    sc = load_scenario(
+        "head-on",
+        {"simulation.duration": 6.0, "controller.escape_gain": 1.0,
+         "disturbances.noise.position": 0.5},
+    )  # fmt: skip
+    a, b = uavform.simulate(sc, backend="numpy"), uavform.simulate(sc, backend="numpy")
+    assert np.array_equal(a.position, b.position) and np.isfinite(a.command).all()

@@ -20,6 +20,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from uavform.disturbed import Disturbed
 from uavform.forces import tracking_term
 from uavform.geometry import offsets_to_world
 from uavform.metrics import MetricsAccumulator, SampleMeasures, UavReducer, close_pairs
@@ -56,6 +57,8 @@ AUTO_NUMBA_AGENTS = 64
 
 
 def _backend(name: str, params: BatchParams) -> ModuleType:
+    if (name == "auto" or name in BACKENDS) and not params.undisturbed:  # issue 8: numpy only
+        return importlib.import_module(BACKENDS["numpy"])
     if not params.controller_plain and (name == "auto" or name in BACKENDS):
         # the compiled kernels implement plain SPEC §1 only: [controller] variants run on the
         # reference path, whichever backend was asked for (same model, so same numbers)
@@ -81,6 +84,7 @@ class Recording:
     ``steps`` ``(S,)``: the sample indices ``k`` recorded. UAV arrays ``(S, B, N, 3)``, leader
     arrays ``(S, B, 3)``, ``mode`` (χ) and ``centre_error`` (m) ``(S, B)``. Units SI. ``every``
     is the recording stride; ``metrics`` holds the measures of every sample.
+    ``disturbance`` holds what a disturbed batch records beside the true state (else ``None``).
     """
 
     steps: NDArray[np.int64]
@@ -94,6 +98,7 @@ class Recording:
     mode: NDArray[np.bool_]
     centre_error: Array
     metrics: MetricsAccumulator
+    disturbance: Disturbed | None = None
 
 
 def _recorded_steps(params: BatchParams, every: int, record: bool) -> NDArray[np.int64]:
@@ -140,7 +145,9 @@ def run_batch(
     """Run SPEC §1 for every member of ``params``, ``k = 0 … K_b``.
 
     Records the samples ``k`` with ``k % every == 0`` and each member's last sample ``K_b``
-    (none when ``record`` is false); the measures always come from every sample.
+    (none when ``record`` is false); the measures always come from every sample. A batch
+    with ``[disturbances]`` runs the numpy path of :mod:`uavform.disturbed`, whatever
+    ``backend`` says (the compiled kernels implement plain SPEC §1 only).
     """
     if every < 1:
         raise ValueError(f"`every` must be >= 1 (got {every})")
@@ -150,6 +157,7 @@ def run_batch(
     steps = _recorded_steps(P, every, record)
     slot = {int(k): i for i, k in enumerate(steps)}
     S = len(steps)
+    dist = None if P.undisturbed else Disturbed(P, S)  # issue 8
     rec = Recording(
         steps=steps,
         every=every,
@@ -162,6 +170,7 @@ def run_batch(
         mode=np.empty((S, B), dtype=bool),
         centre_error=np.empty((S, B)),
         metrics=MetricsAccumulator(P.dt, P.steps_each, P.uav_mask),
+        disturbance=dist,
     )
     fused = importlib.import_module("uavform.fused") if step.__name__ == BACKENDS["numba"] else None
     if fused is not None and fused.fits(P):  # the whole run in one compiled loop
@@ -178,13 +187,17 @@ def run_batch(
     reducer = UavReducer(P.dt, P.uav_mask)
     hooks = None if P.controller_plain else VariantHooks(P)  # [controller] variants' state
     for k in range(K + 1):
-        s = (
-            step.sample(P, p, v, p_l, o_prev)
-            if hooks is None
-            else step.sample(P, p, v, p_l, o_prev, hooks)
-        )
+        if dist is not None:  # issue 8 (with the [controller] variants, if any)
+            s = dist.sample(k, p, v, p_l, o_prev, hooks)
+        elif hooks is None:
+            s = step.sample(P, p, v, p_l, o_prev)
+        else:
+            s = step.sample(P, p, v, p_l, o_prev, hooks)
         desired = p_l[:, None, :] + s.offset
-        rec.metrics.update(k, _measure(P, reducer, p, v, desired, s))
+        if dist is None:
+            rec.metrics.update(k, _measure(P, reducer, p, v, desired, s))
+        else:
+            rec.metrics.update(k, dist.measures(reducer, p, v, desired, s))
         i = slot.get(k)
         if i is not None:
             rec.position[i], rec.velocity[i], rec.command[i], rec.offset[i] = (
@@ -192,8 +205,13 @@ def run_batch(
             )  # fmt: skip
             rec.leader_position[i], rec.leader_velocity[i] = p_l, s.leader_velocity
             rec.mode[i], rec.centre_error[i] = s.mode, s.centre_error
+            if dist is not None:
+                dist.record(i)
         if k < K:
-            p, v, p_l = step.advance(P, p, v, p_l, s)
+            if dist is None:
+                p, v, p_l = step.advance(P, p, v, p_l, s)
+            else:
+                p, v, p_l = dist.advance(p, v, p_l, s)
         o_prev = s.offset_leader
         if progress is not None and (k % 250 == 0 or k == K):
             progress(k + 1, K + 1)
@@ -216,6 +234,9 @@ def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[R
 
         summary = rec.metrics.result(b)
         summary["duration"] = sc.simulation.duration
+        dist = rec.disturbance if sc.disturbances is not None and sc.disturbances.active else None
+        if dist is not None:
+            summary.update(dist.metrics.result(b))
         out.append(
             Run(
                 scenario=sc,
@@ -230,6 +251,7 @@ def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[R
                 centre_error=pick(rec.centre_error),
                 step=steps,
                 summary=summary,
+                disturbance=None if dist is None else dist.rec.pick(take, b, n),
             )
         )
     return out

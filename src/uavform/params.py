@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.controller_options import VariantParams
+from uavform.disturbance_params import DisturbanceParams
 from uavform.geometry import leader_frame
 from uavform.scenario import Scenario
 
@@ -32,7 +33,8 @@ class BatchParams:
     ``uav_mask`` ``(B, N)``; obstacles ``centers`` ``(B, M, 3)`` m, ``radii`` ``(B, M)`` m and
     ``mask`` ``(B, M)``; every scalar gain or distance ``(B,)``; ``steps`` is ``K = max K_b``
     and ``steps_each`` ``(B,)`` the members' own ``K_b``. ``variant`` holds the
-    ``[controller]`` options (``None``: all off).
+    ``[controller]`` options (``None``: all off). ``disturbances``: the members'
+    ``[disturbances]`` (``None`` when no member has one, see :attr:`undisturbed`).
     """
 
     dt: Array
@@ -65,12 +67,19 @@ class BatchParams:
     radii: Array
     mask: NDArray[np.bool_]
     variant: VariantParams | None = None
+    disturbances: DisturbanceParams | None = None
 
     @property
     def controller_plain(self) -> bool:
         """True when no member turns a ``[controller]`` option on: plain SPEC §1, which every
         backend computes; otherwise only the numpy path does."""
         return self.variant is None or self.variant.plain
+
+    @property
+    def undisturbed(self) -> bool:
+        """True when every disturbance option of every member is off: plain SPEC §1, which
+        any backend may run; otherwise only the numpy path can (see :mod:`uavform.disturbed`)."""
+        return self.disturbances is None
 
     @property
     def batch(self) -> int:
@@ -144,4 +153,5 @@ class BatchParams:
             radii=radii,
             mask=mask,
             variant=VariantParams.from_scenarios(scenarios),
+            disturbances=DisturbanceParams.from_scenarios(scenarios),
         )

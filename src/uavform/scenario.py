@@ -30,6 +30,7 @@ from pydantic import (
 )
 
 from uavform.controller_options import ControllerOptions
+from uavform.disturbance_options import Disturbances, disturbance_problems
 from uavform.formation import block_offsets, v_offsets
 
 __all__ = [
@@ -297,6 +298,7 @@ class Scenario(_Section):
     obstacles: tuple[Obstacle, ...] = ()
     reference: Reference | None = None
     controller: ControllerOptions = ControllerOptions()  # variants beyond the paper, all off
+    disturbances: Disturbances | None = None  # issue 8: absent = SPEC §1 exactly
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -304,6 +306,9 @@ class Scenario(_Section):
             self.simulation, self.leader, self.formation, self.control,
             list(enumerate(self.obstacles)),
         )  # fmt: skip
+        problems += disturbance_problems(
+            self.disturbances, self.formation.count, self.simulation.duration
+        )
         if problems:
             raise _CrossFieldError(problems)
         return self
