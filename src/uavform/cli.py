@@ -18,6 +18,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from uavform.compare_cli import compare
 from uavform.engine import simulate
 from uavform.figure_workers import FigureWorkers
 from uavform.folder import check_output_folder, rewrite_outputs, write_run_folder
@@ -339,6 +340,7 @@ def animate(
 
 app.add_command(sweep)  # the sweep commands live in their package, uavform.sweep.commands
 app.add_command(sweep_report)
+app.add_command(compare)  # uavform.compare_cli
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -23,6 +23,8 @@ With every value zero the numbers are those of :mod:`uavform.step_numpy` bit for
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -37,6 +39,9 @@ from uavform.params import BatchParams
 from uavform.perceived_terms import perceived_collision_term
 from uavform.perception import Perception, View
 from uavform.step_numpy import Sample
+
+if TYPE_CHECKING:
+    from uavform.variant_hooks import VariantHooks
 
 __all__ = ["Disturbed"]
 
@@ -98,10 +103,20 @@ class Disturbed:
         hit = np.arange(self.P.count)[None, :] == D.fail_uav[:, None]
         return np.asarray(hit & (k >= D.fail_step)[:, None])
 
-    def sample(self, k: int, p: Array, v: Array, p_l: Array, o_prev: Array) -> Sample:
+    def sample(
+        self,
+        k: int,
+        p: Array,
+        v: Array,
+        p_l: Array,
+        o_prev: Array,
+        hooks: VariantHooks | None = None,
+    ) -> Sample:
         """Steps 1–4 of SPEC §1 at sample ``k`` with the disturbances; arguments and result
         as :func:`uavform.step_numpy.sample` (``p`` m, ``v`` m/s ``(B, N, 3)``, ``p_l``
-        ``(B, 3)``, ``o_prev`` ``(B, N, 3)``); ``command`` is zero for a failed UAV."""
+        ``(B, 3)``, ``o_prev`` ``(B, N, 3)``); ``command`` is zero for a failed UAV.
+        ``hooks``: the ``[controller]`` variants — the flag from the true positions, the
+        command from each UAV's own measured state."""
         P, D, n = self.P, self.D, self.P.count
         self.failed = self.failed_at(k)
         self.removed = self.failed & D.fail_remove[:, None]
@@ -109,6 +124,8 @@ class Disturbed:
         present = P.uav_mask & ~self.removed
         chi = restricted_space(p_l, P.centers, P.radii, P.d_f, P.d_r, P.d_u, P.det_range,
                                P.det_lateral)  # fmt: skip
+        if hooks is not None:  # [controller] variants: formation-aware flag, switching mode
+            chi = hooks.flag(p, p_l, chi)
         o_tar = target_offsets(chi, P.v_shape, P.single_file)
         o_leader = smooth_offsets(o_prev, o_tar, P.smoothing)
         o = offsets_to_world(o_leader, P.d_f, P.d_r, P.d_u)
@@ -123,10 +140,13 @@ class Disturbed:
         )
         pairs = P.uav_mask[:, :, None] & present[:, None, :]
         seen = view.seen_position[:, :, :n]
+        f_obs = obstacle_term(own_p, P.centers, P.radii, P.k_obs, P.d_obs, P.d_min, P.d_r, P.mask)
+        f_col = perceived_collision_term(own_p, seen, P.k_col, P.d_col, P.d_min, P.d_r, pairs)
+        # [controller] variants (hooks): escape term, CBF-QP filter, acceleration limit
         u = (
-            track
-            + obstacle_term(own_p, P.centers, P.radii, P.k_obs, P.d_obs, P.d_min, P.d_r, P.mask)
-            + perceived_collision_term(own_p, seen, P.k_col, P.d_col, P.d_min, P.d_r, pairs)
+            track + f_obs + f_col
+            if hooks is None
+            else hooks.command(own_p, own_v, track, f_obs, f_col)
         )
         u = np.where(active[..., None], u, 0.0)
         self.tracking = np.where(active[..., None], track, 0.0)

@@ -28,6 +28,7 @@ from uavform.params import BatchParams
 from uavform.run import Run
 from uavform.scenario import Scenario
 from uavform.step_numpy import Sample
+from uavform.variant_hooks import VariantHooks
 
 __all__ = [
     "BACKENDS",
@@ -57,6 +58,10 @@ AUTO_NUMBA_AGENTS = 64
 
 def _backend(name: str, params: BatchParams) -> ModuleType:
     if (name == "auto" or name in BACKENDS) and not params.undisturbed:  # issue 8: numpy only
+        return importlib.import_module(BACKENDS["numpy"])
+    if not params.controller_plain and (name == "auto" or name in BACKENDS):
+        # the compiled kernels implement plain SPEC §1 only: [controller] variants run on the
+        # reference path, whichever backend was asked for (same model, so same numbers)
         return importlib.import_module(BACKENDS["numpy"])
     if name == "auto":
         try:
@@ -180,8 +185,14 @@ def run_batch(
     v = np.broadcast_to(P.v_ref[:, None, None] * P.d_f[:, None, :], (B, N, 3)).copy()
     o_prev = P.v_shape
     reducer = UavReducer(P.dt, P.uav_mask)
+    hooks = None if P.controller_plain else VariantHooks(P)  # [controller] variants' state
     for k in range(K + 1):
-        s = step.sample(P, p, v, p_l, o_prev) if dist is None else dist.sample(k, p, v, p_l, o_prev)
+        if dist is not None:  # issue 8 (with the [controller] variants, if any)
+            s = dist.sample(k, p, v, p_l, o_prev, hooks)
+        elif hooks is None:
+            s = step.sample(P, p, v, p_l, o_prev)
+        else:
+            s = step.sample(P, p, v, p_l, o_prev, hooks)
         desired = p_l[:, None, :] + s.offset
         if dist is None:
             rec.metrics.update(k, _measure(P, reducer, p, v, desired, s))
