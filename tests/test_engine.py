@@ -300,11 +300,16 @@ SHOWS_A_FAILURE = frozenset({"head-on"})
 
 
 def test_builtin_runs_keep_clear_of_obstacles(builtin_run: Run) -> None:
+    """Every built-in keeps clear of its obstacles, except those made to show a failure, which
+    do touch one (docs/comparison.md)."""
+    clearance = min(
+        (np.linalg.norm(builtin_run.position - np.array(ob.center), axis=-1) - ob.radius).min()
+        for ob in builtin_run.scenario.obstacles
+    ) if builtin_run.scenario.obstacles else np.inf  # fmt: skip
     if builtin_run.scenario.name in SHOWS_A_FAILURE:
-        pytest.skip("made to show the paper's head-on contact (docs/comparison.md)")
-    for ob in builtin_run.scenario.obstacles:
-        d = np.linalg.norm(builtin_run.position - np.array(ob.center), axis=-1) - ob.radius
-        assert d.min() > 0.0
+        assert clearance <= 0.0
+    else:
+        assert clearance > 0.0
 
 
 def test_open_field_never_leaves_v_shape() -> None:

@@ -3,8 +3,6 @@ on the scenario made for it; the pure terms against their formulas."""
 
 from __future__ import annotations
 
-import hashlib
-import json
 from pathlib import Path
 
 import numpy as np
@@ -20,29 +18,13 @@ from uavform.formation_aware import FormationAwareFlag
 from uavform.params import BatchParams
 from uavform.scenario import ScenarioError, dump_scenario, load_scenario
 
-BASELINE = json.loads((Path(__file__).parent / "data" / "baseline_hashes.json").read_text())
 ARRAYS = ("position", "velocity", "command", "offset", "leader_position", "mode", "centre_error")
 
 
-def _digest(a: np.ndarray) -> str:
-    return hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()
-
-
-# -- off means SPEC §1 exactly ----------------------------------------------------------------
-@pytest.mark.parametrize("name", sorted(BASELINE["scenarios"]))
-def test_all_options_off_is_the_engine_before_the_variants(name: str) -> None:
-    """Arrays of the numpy path equal those of commit 49cdf5c (tests/data/make_baseline.py)."""
-    ref = BASELINE["scenarios"][name]
-    run = uavform.simulate(
-        load_scenario(name, {"simulation.duration": ref["duration"]}), backend="numpy"
-    )
-    for key in ARRAYS:
-        assert _digest(getattr(run, key)) == ref[key], key
-
-
+# -- off means SPEC §1 exactly (the plain path is replayed UAV by UAV in test_engine.py) --
 def test_plain_member_of_a_mixed_batch_is_unchanged() -> None:
     """A member with every option off, batched with one that turns them on (so the batch
-    takes the variant path), gives the same arrays as alone."""
+    takes the variant path), gives the same arrays as alone (the plain SPEC §1 path)."""
     plain = load_scenario("paper", {"simulation.duration": 5.0})
     varied = plain.with_overrides(
         {"controller.detection": "formation-aware", "controller.escape_gain": 1.0,
