@@ -154,8 +154,9 @@ def app() -> None:
     type=click.Choice(["auto", "numpy", "numba"]),
     default="auto",
     show_default=True,
-    help="Compute engine: numpy (the reference) or numba (compiled kernels, same numbers); "
-    "auto picks numba for large swarms when it is installed.",
+    help="Compute engine: numpy (the reference) or numba (compiled, the same numbers to 1e-12); "
+    "auto picks numba when it is installed, numpy for scenarios with [controller] variants or "
+    "[disturbances] (which only numpy implements).",
 )
 def run(
     scenario: str,
