@@ -212,3 +212,26 @@ def test_thinned_and_metrics_only_runs() -> None:
     assert "metrics only" in Path("none/report.md").read_text()
     assert main(["report", "none"]) == 0
     assert main(["run", "open-field", "--record-every", "0"]) == 2
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["run", "open-field", "--out", "afile/sub", *SHORT],
+        ["replay", "r", "--out", "afile/page.html"],
+        ["animate", "r", "--out", "afile/a.gif"],
+        ["compare", "open-field", "--variants", "paper", "--out", "afile/cmp"],
+    ],
+    ids=["run", "replay", "animate", "compare"],
+)
+def test_an_output_under_a_file_is_refused_before_any_work(
+    args: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["run", "open-field", "--out", "r", "--no-figures", "--no-replay", *SHORT]) == 0
+    capsys.readouterr()
+    Path("afile").write_text("x")
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    _no_traceback(err)
+    assert "error: --out: " in err and "is not a folder" in err
+    assert Path("afile").read_text() == "x"

@@ -119,3 +119,20 @@ def test_compare_refuses_a_folder_of_another_sweep(tmp_path: Path) -> None:
             "--engine", "inline", "--no-figures", "--out", "c"]  # fmt: skip
     assert main([*base, "--runs", "2"]) == 0
     assert main([*base, "--runs", "3"]) == 2  # other runs: its database belongs to another plan
+
+
+def test_a_variant_the_sweep_cannot_take_is_refused_before_anything_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sweep = tmp_path / "esc.toml"
+    sweep.write_text(
+        'name = "esc"\nbase = "paper"\nsamples = 3\nseed = 1\n'
+        '[set]\n"controller.escape_gain" = 1.0\n'
+    )
+    out = tmp_path / "cmp"
+    args = ["compare", "paper", "--variants", "paper,cbf", "--sweep", str(sweep), "--out", str(out)]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert f"error: {sweep}: variant cbf: " in err and "escape_gain" in err
+    assert not out.exists()

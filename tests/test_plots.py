@@ -222,3 +222,20 @@ def test_figures_drawn_in_worker_processes_equal_those_drawn_here(
     assert [p.name for p in here] == [p.name for p in pool]
     for a, b in zip(here, pool, strict=True):
         assert a.read_bytes() == b.read_bytes(), a.name
+
+
+def test_a_swarm_draws_a_subset_with_one_legend_entry() -> None:
+    from uavform import plot_style as ps
+
+    sc = uavform.load_scenario(
+        "swarm", {"formation.count": 300, "simulation.duration": 0.1, "obstacles": []}
+    )
+    run = uavform.simulate(sc)
+    ax = FIGURES["trajectories_xy"](run)
+    uav_lines = [ln for ln in ax.lines if ln.get_label().startswith("UAV ")]
+    assert len(uav_lines) == ps.MAX_DRAWN_UAVS
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "UAVs 0–299 (one colour each)" in labels
+    assert not any(lab.startswith("UAV ") for lab in labels)
+    assert f"{ps.MAX_DRAWN_UAVS} of 300 UAVs drawn" in ax.get_title()
+    assert list(ps.drawn_uavs(5)) == [0, 1, 2, 3, 4]

@@ -387,12 +387,14 @@ def test_batch_of_mixed_members_matches_numpy() -> None:
 
 
 # -- module behaviour ----------------------------------------------------------------------------
-def test_auto_backend_is_numba_for_a_large_batch() -> None:
+def test_auto_backend_is_numba_for_small_and_large_batches() -> None:
     from uavform import engine
 
     sc = uavform.load_scenario("paper")
-    P = BatchParams.from_scenarios([sc] * (engine.AUTO_NUMBA_AGENTS // sc.formation.count + 1))
-    assert engine._backend("auto", P) is step_numba
+    for batch in (1, 20):
+        assert engine._backend("auto", BatchParams.from_scenarios([sc] * batch)) is step_numba
+    swarmish = uavform.load_scenario("paper", {"formation.count": 40})
+    assert engine._backend("auto", BatchParams.from_scenarios([swarmish])) is step_numba
 
 
 def test_import_raises_importerror_without_numba(monkeypatch: pytest.MonkeyPatch) -> None:

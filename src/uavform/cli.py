@@ -21,7 +21,12 @@ from rich.table import Table
 from uavform.compare_cli import compare
 from uavform.engine import simulate
 from uavform.figure_workers import FigureWorkers
-from uavform.folder import check_output_folder, rewrite_outputs, write_run_folder
+from uavform.folder import (
+    check_output_folder,
+    output_path_problem,
+    rewrite_outputs,
+    write_run_folder,
+)
 from uavform.metrics import METRIC_DESCRIPTIONS
 from uavform.replay import REPLAY_FILE, ReplayError, write_replay
 from uavform.run import Run, RunFolderError, load_run
@@ -90,6 +95,13 @@ def _progress(label: str) -> Iterator[Callable[[int, int], None] | None]:
         yield update
 
 
+def _check_out(path: Path) -> None:
+    """Refuse (exit 2) an output file that could not be created, before any work is done."""
+    problem = output_path_problem(path)
+    if problem is not None:
+        raise _InputError([f"error: --out: {problem}"])
+
+
 def _load(scenario: str, sets: Sequence[str]) -> Scenario:
     try:
         overrides = dict(parse_override(s) for s in sets)
@@ -154,9 +166,9 @@ def app() -> None:
     type=click.Choice(["auto", "numpy", "numba"]),
     default="auto",
     show_default=True,
-    help="Compute engine: numpy (the reference) or numba (compiled, the same numbers to 1e-12); "
-    "auto picks numba when it is installed, numpy for scenarios with [controller] variants or "
-    "[disturbances] (which only numpy implements).",
+    help="Compute engine: numpy (the reference) or numba (compiled, the same numbers to 1e-12). "
+    "auto: numba when it is installed. Scenarios with [controller] variants or [disturbances] "
+    "run on numpy whatever is chosen (only it implements them).",
 )
 def run(
     scenario: str,
@@ -188,14 +200,17 @@ def run(
                 backend=backend,  # type: ignore[arg-type]
             )
         with _progress("writing run folder and figures") as bar:
-            write_run_folder(
-                result,
-                folder,
-                figures=figures,
-                replay=not (no_replay or metrics_only),
-                progress=bar,
-                workers=workers,
-            )
+            try:
+                write_run_folder(
+                    result,
+                    folder,
+                    figures=figures,
+                    replay=not (no_replay or metrics_only),
+                    progress=bar,
+                    workers=workers,
+                )
+            except OSError as exc:  # e.g. a full disk, or a folder that refuses new files
+                raise _InputError([f"error: --out: {folder}: {exc.strerror or exc}"]) from None
     metrics = result.metrics()
     table = Table(title=f"{sc.name}: {sc.steps + 1} samples × {sc.formation.count} UAVs")
     table.add_column("measure")
@@ -269,11 +284,15 @@ def _saved_run(run_dir: Path) -> Run:
 )
 def replay(run_dir: Path, out: Path | None) -> None:
     """Write the interactive replay page of RUN_DIR again (one offline HTML file)."""
+    target = out if out is not None else run_dir / REPLAY_FILE
     run = _saved_run(run_dir)
+    _check_out(target)
     try:
-        path = write_replay(run, out if out is not None else run_dir / REPLAY_FILE)
+        path = write_replay(run, target)
     except (ReplayError, ValueError) as exc:
         raise _InputError([f"error: {run_dir}: {exc}"]) from None
+    except OSError as exc:
+        raise _InputError([f"error: --out: {target}: {exc.strerror or exc}"]) from None
     click.echo(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
 
 
@@ -328,6 +347,7 @@ def animate(
 
     run = _saved_run(run_dir)
     path = out if out is not None else run_dir / f"animation_{view}.{fmt}"
+    _check_out(path)
     try:
         with _progress(f"animating {run.scenario.name}") as bar:
             write_animation(
@@ -336,6 +356,8 @@ def animate(
             )  # fmt: skip
     except AnimationError as exc:
         raise _InputError([f"error: {exc}"]) from None
+    except OSError as exc:
+        raise _InputError([f"error: --out: {path}: {exc.strerror or exc}"]) from None
     click.echo(f"wrote {path}")
 
 

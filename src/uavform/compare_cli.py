@@ -26,6 +26,7 @@ from uavform.compare import (
     parse_variants,
     write_compare_folder,
 )
+from uavform.folder import output_path_problem
 from uavform.scenario import ScenarioError, load_scenario, parse_override
 from uavform.sweep.engines import Engine, InlineEngine, LocalEngine
 from uavform.sweep.runner import Tally
@@ -123,7 +124,20 @@ def compare(
         from uavform.sweep.spec import load_sweep
 
         plan = load_sweep(sweep_file, base_override=sc)
+        from uavform.compare_sweep import variant_plan
+
+        for name in names:  # every variant must take the sweep's runs, before anything runs
+            try:
+                variant_plan(plan, name, runs)
+            except ScenarioError as exc:
+                raise ScenarioError(
+                    [f"error: {sweep_file}: variant {name}: {line.removeprefix('error: ')}"
+                     for line in exc.lines]
+                ) from None  # fmt: skip
     folder = out if out is not None else Path("runs") / f"compare-{sc.name}"
+    problem = output_path_problem(folder)
+    if problem is not None:
+        raise ScenarioError([f"error: --out: {problem}"])
     try:
         check_compare_folder(folder)
     except CompareFolderError as exc:

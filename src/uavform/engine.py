@@ -50,12 +50,6 @@ Backend = Literal["auto", "numpy", "numba"]
 BACKENDS = {"numpy": "uavform.step_numpy", "numba": "uavform.step_numba"}
 
 
-#: ``auto`` takes the compiled per-sample kernels (scenarios too large for the fused loop)
-#: only when a batch holds at least this many agents (B × N): below it, the numpy path
-#: finishes before numba would have loaded its cache, let alone compiled.
-AUTO_NUMBA_AGENTS = 64
-
-
 def _backend(name: str, params: BatchParams) -> ModuleType:
     if (name == "auto" or name in BACKENDS) and not params.undisturbed:  # issue 8: numpy only
         return importlib.import_module(BACKENDS["numpy"])
@@ -64,14 +58,10 @@ def _backend(name: str, params: BatchParams) -> ModuleType:
         # reference path, whichever backend was asked for (same model, so same numbers)
         return importlib.import_module(BACKENDS["numpy"])
     if name == "auto":
-        try:
-            compiled = importlib.import_module(BACKENDS["numba"])
-            fused = importlib.import_module("uavform.fused")
+        try:  # compiled whenever numba is there: a warm cache loads in well under a second
+            return importlib.import_module(BACKENDS["numba"])
         except ImportError:  # numba not installed: the reference path gives the same numbers
             return importlib.import_module(BACKENDS["numpy"])
-        if fused.fits(params) or params.batch * params.count >= AUTO_NUMBA_AGENTS:
-            return compiled
-        return importlib.import_module(BACKENDS["numpy"])
     if name not in BACKENDS:
         raise ValueError(f"`backend` must be one of auto, {', '.join(BACKENDS)} (got {name!r})")
     return importlib.import_module(BACKENDS[name])
@@ -270,9 +260,11 @@ def simulate_batch(
     Members may differ in UAV count, obstacles, gains, offsets, heading, ``Δt`` and duration.
     ``record_every`` keeps every m-th sample (and the last); ``metrics_only`` keeps none —
     the measures (``Run.metrics()``) still come from every sample. ``backend``: ``"numpy"``
-    (reference), ``"numba"`` (compiled) or ``"auto"`` (numba when installed and the batch
-    holds at least :data:`AUTO_NUMBA_AGENTS` agents, numpy otherwise). Returns one
-    :class:`Run` per scenario, in order.
+    (reference), ``"numba"`` (compiled: the fused whole-run loop for members of up to 32 UAVs
+    and 32 obstacles, per-sample kernels with neighbour grids beyond) or ``"auto"`` (numba
+    when installed, numpy otherwise). Batches with ``[controller]`` variants or
+    ``[disturbances]`` take the numpy path whatever is asked: only it implements them.
+    Returns one :class:`Run` per scenario, in order.
     """
     scenarios = list(scenarios)
     if not scenarios:

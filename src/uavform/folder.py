@@ -28,6 +28,7 @@ __all__ = [
     "RUN_FILES",
     "check_output_folder",
     "is_run_folder",
+    "output_path_problem",
     "rewrite_outputs",
     "write_run_folder",
 ]
@@ -43,11 +44,28 @@ def is_run_folder(path: Path) -> bool:
     return path.is_dir() and all((path / f).is_file() for f in RUN_FILES)
 
 
+def output_path_problem(path: Path) -> str | None:
+    """Why a file or folder could not be created at ``path``, or ``None``: the nearest
+    existing ancestor of ``path`` must be a folder this process may write in."""
+    ancestor = Path(path).absolute().parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        return f"{path}: {ancestor} is not a folder"
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        return f"{path}: {ancestor} is not writable"
+    return None
+
+
 def check_output_folder(path: Path) -> None:
     """Raise :class:`RunFolderError` unless a run may be written at ``path``.
 
-    Allowed: a path that does not exist, an empty folder, or an existing uavform run.
+    Allowed: a path that does not exist (under a writable folder), an empty folder, or an
+    existing uavform run.
     """
+    problem = output_path_problem(path)
+    if problem is not None:
+        raise RunFolderError(problem)
     if path.exists() and not path.is_dir():
         raise RunFolderError(f"{path}: exists and is not a folder")
     if path.is_dir() and any(path.iterdir()) and not is_run_folder(path):

@@ -26,13 +26,18 @@ if TYPE_CHECKING:
 __all__ = [
     "DPI",
     "LEADER_COLOR",
+    "MAX_DRAWN_UAVS",
+    "MAX_LEGEND_UAVS",
     "MODE_LINE_COLOR",
     "OBSTACLE_EDGE",
     "OBSTACLE_FACE",
     "SINGLE_FILE_COLOR",
+    "compact_legend",
     "data_extent",
     "draw_obstacle_circles",
     "draw_obstacle_spheres",
+    "drawn_note",
+    "drawn_uavs",
     "finish_time_axes",
     "leader_frame",
     "mark_minimum",
@@ -79,6 +84,41 @@ def uav_label(i: int) -> str:
     return f"UAV {i}"
 
 
+#: Legends list each UAV up to this many; beyond, one entry stands for all of them.
+MAX_LEGEND_UAVS = 12
+#: Figures draw the paths and curves of at most this many UAVs, evenly chosen (a swarm's
+#: 10⁵ lines would take minutes and show nothing more); the measures use every UAV.
+MAX_DRAWN_UAVS = 100
+
+
+def drawn_uavs(n: int) -> NDArray[np.int64]:
+    """Indices of the UAVs whose lines a figure draws: all ``n``, or :data:`MAX_DRAWN_UAVS`
+    evenly spaced ones (the first and the last among them)."""
+    if n <= MAX_DRAWN_UAVS:
+        return np.arange(n, dtype=np.int64)
+    return np.unique(np.linspace(0, n - 1, MAX_DRAWN_UAVS).round().astype(np.int64))
+
+
+def drawn_note(n: int) -> str:
+    """``""``, or `` — k of n UAVs drawn`` for a title when :func:`drawn_uavs` leaves some out."""
+    k = len(drawn_uavs(n))
+    return "" if k == n else f" — {k} of {n:,} UAVs drawn"
+
+
+def compact_legend(handles: list[Any], labels: list[str]) -> tuple[list[Any], list[str]]:
+    """``handles, labels`` with the per-UAV entries (``UAV i``) folded into one when there are
+    more than :data:`MAX_LEGEND_UAVS` of them (a swarm's legend would outgrow its figure)."""
+    uav = [n for n, lab in enumerate(labels) if lab.startswith("UAV ") and lab[4:].isdigit()]
+    if len(uav) <= MAX_LEGEND_UAVS:
+        return handles, labels
+    first, drop = uav[0], set(uav[1:])
+    numbers = [int(labels[n][4:]) for n in uav]
+    labels = list(labels)
+    labels[first] = f"UAVs {min(numbers)}–{max(numbers)} (one colour each)"
+    keep = [n for n in range(len(labels)) if n not in drop]
+    return [handles[n] for n in keep], [labels[n] for n in keep]
+
+
 def new_axes(ax: Axes | None, figsize: tuple[float, float], projection: str | None = None) -> Axes:
     """``ax`` itself, or one Axes on a new constrained-layout Figure of ``figsize`` inches."""
     if ax is not None:
@@ -120,9 +160,11 @@ def shade_single_file(ax: Axes, run: Run, *, label: bool = True) -> None:
 
 def outside_legend(ax: Axes, **kwargs: Any) -> None:
     """A legend to the right of the plotting area, so that it never hides a curve."""
-    handles, _ = ax.get_legend_handles_labels()
+    handles, labels = compact_legend(*ax.get_legend_handles_labels())
     if handles:
         ax.legend(
+            handles,
+            labels,
             loc="upper left",
             bbox_to_anchor=(1.01, 1.0),
             borderaxespad=0.0,

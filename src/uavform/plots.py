@@ -68,7 +68,8 @@ def plot_trajectories_3d(run: Run, ax: Any = None) -> Any:
         zoom = 2.0 if long_axis is not None else 1.0
     ps.draw_obstacle_spheres(ax, run.scenario)
     colors = ps.uav_colors(run.count)
-    for i, c in enumerate(colors):
+    for i in ps.drawn_uavs(run.count):
+        c = colors[i]
         p = run.position[:, i]
         ax.plot(*p.T, color=c, lw=1.4, label=ps.uav_label(i), clip_on=False)
         ax.plot(*p[:1].T, "o", color=c, ms=4, clip_on=False)
@@ -90,8 +91,9 @@ def plot_trajectories_3d(run: Run, ax: Any = None) -> Any:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    ax.set_title(f"{run.scenario.name}: 3-D flight paths of {run.count} UAVs (equal scale)")
-    handles, labels = ax.get_legend_handles_labels()
+    ax.set_title(f"{run.scenario.name}: 3-D flight paths of {run.count} UAVs (equal scale)"
+                 f"{ps.drawn_note(run.count)}")  # fmt: skip
+    handles, labels = ps.compact_legend(*ax.get_legend_handles_labels())
     if run.scenario.obstacles:
         handles += ps.proxy_handles(
             [("obstacle", {"facecolor": ps.OBSTACLE_FACE, "edgecolor": ps.OBSTACLE_EDGE})]
@@ -124,7 +126,9 @@ def plot_trajectories_xy(run: Run, ax: Axes | None = None) -> Axes:
         size = (float(np.clip(6.5 * ratio + 3.0, 5.0, 13.0)), 7.5)
     ax = ps.new_axes(ax, size)
     ps.draw_obstacle_circles(ax, run.scenario, influence=True)
-    for i, c in enumerate(ps.uav_colors(run.count)):
+    colors = ps.uav_colors(run.count)
+    for i in ps.drawn_uavs(run.count):
+        c = colors[i]
         p = run.position[:, i]
         ax.plot(p[:, 0], p[:, 1], color=c, lw=1.4, label=ps.uav_label(i), zorder=3)
         ax.plot(p[0, 0], p[0, 1], "o", color=c, ms=4, zorder=3)
@@ -136,7 +140,8 @@ def plot_trajectories_xy(run: Run, ax: Axes | None = None) -> Axes:
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"{run.scenario.name}: horizontal-plane paths (dots: start), equal scale")
+    ax.set_title(f"{run.scenario.name}: horizontal-plane paths (dots: start), equal scale"
+                 f"{ps.drawn_note(run.count)}")  # fmt: skip
     ax.grid(True, alpha=0.3)
     ps.outside_legend(ax)
     return ax
@@ -254,7 +259,8 @@ def _draw_snapshot(ax: Axes, run: Run, snap: Snapshot, half: float, title: str) 
     lp = run.leader_position
     ax.plot(lp[:, 0], lp[:, 1], "--", color=ps.LEADER_COLOR, lw=0.6, alpha=0.5, zorder=2)
     desired = run.desired_position[k]
-    for i, c in enumerate(colors):
+    for i in ps.drawn_uavs(run.count):
+        c = colors[i]
         p = run.position[k0 : k + 1, i]
         ax.plot(p[:, 0], p[:, 1], color=c, lw=1.0, alpha=0.6, zorder=3)
         ax.plot(*zip(p[-1, :2], desired[i, :2], strict=True), color=c, lw=0.8, zorder=3)
@@ -272,10 +278,12 @@ def _draw_snapshot(ax: Axes, run: Run, snap: Snapshot, half: float, title: str) 
 
 
 def _snapshot_legend(run: Run) -> list[Any]:
+    colors = ps.uav_colors(run.count)
     items: list[tuple[str, dict[str, Any]]] = [
-        (ps.uav_label(i), {"color": c, "marker": "o", "ls": "none"})
-        for i, c in enumerate(ps.uav_colors(run.count))
+        (ps.uav_label(i), {"color": c, "marker": "o", "ls": "none"}) for i, c in enumerate(colors)
     ]
+    if run.count > ps.MAX_LEGEND_UAVS:  # one entry for a swarm
+        items = [(f"UAVs 0–{run.count - 1} (one colour each)", items[0][1])]
     items += [
         ("desired position p_i^d", {"color": "k", "marker": "o", "mfc": "none", "ls": "none"}),
         (f"path over the last {_TRAIL:g} s", {"color": "k", "lw": 1.0, "alpha": 0.6}),
@@ -378,9 +386,10 @@ def _per_uav(run: Run, ax: Axes | None, values: Any, ylabel: str, title: str) ->
     """Plot ``values`` ``(K+1, N)`` vs time, one line per UAV, single-file windows shaded."""
     ax = ps.new_axes(ax, (11.0, 4.2))
     ps.shade_single_file(ax, run)
-    for i, c in enumerate(ps.uav_colors(run.count)):
-        ax.plot(run.t, values[:, i], color=c, lw=1.2, label=ps.uav_label(i))
-    ps.finish_time_axes(ax, run, ylabel, title)
+    colors = ps.uav_colors(run.count)
+    for i in ps.drawn_uavs(run.count):
+        ax.plot(run.t, values[:, i], color=colors[i], lw=1.2, label=ps.uav_label(i))
+    ps.finish_time_axes(ax, run, ylabel, title + ps.drawn_note(run.count))
     return ax
 
 

@@ -202,13 +202,19 @@ def _done_in(plan: SweepPlan, db: Path, *, must_exist: bool) -> set[str]:
 def sweep_report(db: Path, out: Path | None, worst: int, no_export: bool) -> None:
     """Write the report of the sweep database DB: success rates with Wilson 95 % intervals
     per grid point, distributions, worst runs, and the table as Parquet and CSV."""
+    from uavform.folder import output_path_problem
     from uavform.sweep.report import ReportFolderError, write_report
 
     folder = out if out is not None else db.with_name(f"{db.stem}-report")
+    problem = output_path_problem(folder)
+    if problem is not None:
+        raise ScenarioError([f"error: --out: {problem}"])
     try:
         rep = write_report(db, folder, worst=worst, export=not no_export)
     except StoreError as exc:
         raise ScenarioError([f"error: DB: {exc}"]) from None
     except ReportFolderError as exc:
         raise ScenarioError([f"error: --out: {exc}"]) from None
+    except OSError as exc:
+        raise ScenarioError([f"error: --out: {folder}: {exc.strerror or exc}"]) from None
     click.echo(f"wrote {rep.markdown} ({len(rep.figures)} figures)")
