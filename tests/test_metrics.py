@@ -249,3 +249,27 @@ def test_no_stall_in_slot_or_without_repulsion() -> None:
     command = np.zeros((n_t, 1, 3))
     command[:, 0, 1] = -3.0  # the tracking command itself: ‖u‖ = ‖F_track‖
     assert compute_metrics(_run(sc, pos, command=command))["stalls"] == 0
+
+
+def test_large_formations_measure_separation_and_clearance_as_small_ones() -> None:
+    from uavform.forces import obstacle_clearance
+    from uavform.geometry import min_pair_distance
+    from uavform.metrics import LARGE_FORMATION
+
+    n = LARGE_FORMATION + 44
+    rng = np.random.default_rng(5)
+    pos = rng.uniform(-200.0, 200.0, size=(4, n, 3))
+    pos[2, 7] = pos[2, 8] + [0.3, 0.0, 0.0]  # one close pair
+    sc = Scenario.model_validate(
+        {
+            "formation": {"count": n, "pattern": "block"},
+            "obstacles": [{"center": [10.0, 0.0, 0.0], "radius": 5.0},
+                          {"center": [-50.0, 40.0, 0.0], "radius": 9.0}],
+        }
+    )  # fmt: skip
+    run = _run(sc, pos)
+    np.testing.assert_array_equal(separation_series(run), min_pair_distance(pos))
+    assert separation_series(run)[2] == pytest.approx(0.3)
+    centers = np.array([[10.0, 0.0, 0.0], [-50.0, 40.0, 0.0]])
+    direct = obstacle_clearance(pos, centers, np.array([5.0, 9.0])).min(axis=-1)
+    np.testing.assert_array_equal(clearance_series(run), direct)

@@ -78,25 +78,51 @@ def velocity_errors(run: Run) -> Array:
     return np.asarray(np.linalg.norm(run.velocity - run.leader_velocity[:, None, :], axis=-1))
 
 
+#: Above this many UAVs the per-sample measures of a recorded run look for near pairs in a
+#: k-d tree and take the obstacles in chunks, instead of ``(K+1, N, N)`` or ``(K+1, N, M, 3)``
+#: arrays (a 10⁵-UAV run would need tens of GB).
+LARGE_FORMATION = 256
+
+
 def separation_series(run: Run) -> Array:
     """Minimum pairwise distance ``min_{i<m} ‖p_i − p_m‖`` per sample, m, ``(K+1,)``.
 
-    ``NaN`` everywhere when ``N = 1`` (no pairs).
+    ``NaN`` everywhere when ``N = 1`` (no pairs). Large formations find each UAV's nearest
+    neighbour in a k-d tree and measure those pairs as the small ones do (same rounding).
     """
-    return min_pair_distance(run.position)
+    pos = run.position
+    if pos.shape[1] <= LARGE_FORMATION:
+        return min_pair_distance(pos)
+    from scipy.spatial import cKDTree  # only for large formations: scipy loads slowly
+
+    out = np.empty(len(pos))
+    for k, p in enumerate(pos):
+        if not np.isfinite(p).all():
+            out[k] = np.nan
+            continue
+        _, idx = cKDTree(p).query(p, k=2)
+        diff = p - p[idx[:, 1]]
+        out[k] = float(np.sqrt(np.einsum("ij,ij->i", diff, diff)).min())
+    return out
 
 
 def clearance_series(run: Run) -> Array:
     """Obstacle clearance ``min_j d_ij(k)`` per sample and UAV, m, ``(K+1, N)``.
 
-    ``+inf`` everywhere when the scenario has no obstacles.
+    ``+inf`` everywhere when the scenario has no obstacles. Computed a chunk of UAV-samples at
+    a time (at most about 10⁶ UAV–obstacle pairs), so a swarm's memory stays small.
     """
     obs = run.scenario.obstacles
     if not obs:
         return np.full(run.position.shape[:2], np.inf)
     centers = np.array([o.center for o in obs], dtype=np.float64)
     radii = np.array([o.radius for o in obs], dtype=np.float64)
-    return np.asarray(obstacle_clearance(run.position, centers, radii).min(axis=-1))
+    flat = run.position.reshape(-1, 3)
+    out = np.empty(len(flat))
+    step = max(1, 1_000_000 // len(obs))
+    for a in range(0, len(flat), step):
+        out[a : a + step] = obstacle_clearance(flat[a : a + step], centers, radii).min(axis=-1)
+    return out.reshape(run.position.shape[:2])
 
 
 def mode_windows(t: Array, mode: NDArray[np.bool_]) -> list[list[float]]:
