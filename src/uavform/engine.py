@@ -51,11 +51,9 @@ BACKENDS = {"numpy": "uavform.step_numpy", "numba": "uavform.step_numba"}
 
 
 def _backend(name: str, params: BatchParams) -> ModuleType:
-    if (name == "auto" or name in BACKENDS) and not params.undisturbed:  # issue 8: numpy only
-        return importlib.import_module(BACKENDS["numpy"])
-    if not params.controller_plain and (name == "auto" or name in BACKENDS):
-        # the compiled kernels implement plain SPEC §1 only: [controller] variants run on the
-        # reference path, whichever backend was asked for (same model, so same numbers)
+    if not params.plain and (name == "auto" or name in BACKENDS):
+        # the compiled kernels implement plain SPEC §1 only: [controller] variants and
+        # [disturbances] run on the reference path, whichever backend was asked for
         return importlib.import_module(BACKENDS["numpy"])
     if name == "auto":
         try:  # compiled whenever numba is there: a warm cache loads in well under a second

@@ -18,6 +18,7 @@ cent of its arguments. A fused run therefore equals the reference to within roun
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -302,14 +303,14 @@ def run_fused(
     P: BatchParams,
     slot: Index,
     record: dict[str, NDArray[np.generic]],
-    progress: object = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> MetricsAccumulator:
     """Run every member of ``P`` to its ``K_b`` with the fused kernel.
 
     ``slot`` ``(K+1,)``: the row of the recording that sample ``k`` goes to, ``−1`` for none;
     ``record`` holds the recording arrays of :class:`uavform.engine.Recording` (filled in
     place; rows of samples past a member's ``K_b`` are left as they are). ``progress``, when
-    callable, is called as ``progress(done, total)`` after every :data:`CHUNK` samples.
+    given, is called as ``progress(done, total)`` after every :data:`CHUNK` samples.
     Returns the measures of every sample.
     """
     B, N, K = P.batch, P.count, P.steps
@@ -346,6 +347,6 @@ def run_fused(
     for k_lo in range(0, K + 1, CHUNK):
         k_hi = min(K + 1, k_lo + CHUNK)
         kernel(k_lo, k_hi, *args)
-        if callable(progress):
+        if progress is not None:
             progress(k_hi, K + 1)
     return _accumulator(P, totals)

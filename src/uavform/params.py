@@ -82,6 +82,12 @@ class BatchParams:
         return self.disturbances is None
 
     @property
+    def plain(self) -> bool:
+        """True when every member runs plain SPEC §1 (no variant, no disturbance): the model
+        the compiled backends implement. Anything else runs on the numpy path."""
+        return self.controller_plain and self.undisturbed
+
+    @property
     def batch(self) -> int:
         """``B``, the number of scenarios."""
         return int(self.dt.shape[0])
