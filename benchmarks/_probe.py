@@ -25,7 +25,7 @@ def _first_call(backend: str) -> dict[str, float]:
 
     t1 = time.perf_counter()
     if backend == "numba":
-        import uavform.step_numba  # timed: an eager compile would happen here
+        import uavform.engine.numba.step  # timed: an eager compile would happen here
 
     t2 = time.perf_counter()
     sc = uavform.load_scenario("paper")

@@ -35,7 +35,7 @@ from rich.table import Table
 import uavform
 from baseline import simulate_baseline
 from uavform import Scenario
-from uavform.engine import simulate_batch
+from uavform.engine.loop import simulate_batch
 
 HERE = Path(__file__).resolve().parent
 PROBE = HERE / "_probe.py"
@@ -126,7 +126,7 @@ def available_backends() -> dict[str, str | None]:
     """Backend name → ``None`` when usable, else why not."""
     out: dict[str, str | None] = {"numpy": None}
     try:
-        importlib.import_module("uavform.step_numba")
+        importlib.import_module("uavform.engine.numba.step")
         out["numba"] = None
     except Exception as exc:  # a half-written module may fail in any way
         out["numba"] = f"{type(exc).__name__}: {exc}".splitlines()[0][:80]
@@ -167,7 +167,7 @@ def uavform_command() -> list[str]:
     found = shutil.which("uavform")
     if found:
         return [found]
-    return [sys.executable, "-c", "import sys; from uavform.cli import main; sys.exit(main())"]
+    return [sys.executable, "-c", "import sys; from uavform.cli.main import main; sys.exit(main())"]
 
 
 def probe(args: list[str], env: dict[str, str] | None = None) -> dict[str, Any]:

@@ -4,7 +4,7 @@ The paper (seed/000_611c62f881d96acd.txt) gives Table 1 but not the sample time 
 regularisation distance d_min, the leader-speed law constants (λ_s, E_th, L), the detection
 window (R_det, W_det), the single-file spacing O_L, the flight height or the obstacle layout.
 This script searches those with ``scipy.optimize.differential_evolution`` — every candidate
-of a generation is simulated in one vectorised :func:`uavform.engine.run_batch` pass — and
+of a generation is simulated in one vectorised :func:`uavform.engine.loop.run_batch` pass — and
 scores each against the paper's Table 2, Fig. 5 and the settling described for Figs. 6–8
 (see ``TARGETS``). Table 1 is never touched and nothing in the model changes.
 
@@ -42,9 +42,9 @@ from numpy.typing import NDArray
 from scipy.optimize import differential_evolution
 
 import uavform
-from uavform.engine import run_batch, runs_from_recording
-from uavform.params import BatchParams
-from uavform.scenario import Scenario, ScenarioError
+from uavform.config.batch import BatchParams
+from uavform.config.scenario import Scenario, ScenarioError
+from uavform.engine.loop import run_batch, runs_from_recording
 
 Array = NDArray[np.float64]
 
@@ -491,7 +491,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     log(table(m))
 
     sc = make_scenario(x, dt, base).model_copy(
-        update={"reference": uavform.scenario.Reference(**REFERENCE)}
+        update={"reference": uavform.config.scenario.Reference(**REFERENCE)}
     )
     # Round-trip through TOML so the written file is exactly what is loaded.
     sc = sc.model_validate(sc.to_dict())

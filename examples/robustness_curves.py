@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from uavform.plot_style import DPI
+from uavform.figures.style import DPI
 from uavform.sweep.curves import curve_figure, curve_table, success_curve
 
 #: sweep name → (grid key, level label for the x axis and the table, figure title)

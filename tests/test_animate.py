@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-import uavform.animate as animate_module
+import uavform.figures.animate as animate_module
 from uavform import load_run
-from uavform.animate import animation_times, find_ffmpeg, write_animation
-from uavform.cli import main
+from uavform.cli.main import main
+from uavform.figures.animate import animation_times, find_ffmpeg, write_animation
 
 
 @pytest.fixture(scope="module")
@@ -117,7 +117,8 @@ def test_not_a_run_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
 
 
 def test_the_command_line_offers_the_formats_and_views_of_the_module() -> None:
-    from uavform import animate, cli
+    from uavform.cli import main as cli
+    from uavform.figures import animate
 
     assert cli.ANIMATION_FORMATS == animate.FORMATS
     assert cli.ANIMATION_VIEWS == animate.VIEWS

@@ -7,8 +7,8 @@ import pytest
 
 import uavform
 from uavform import Run, Scenario
-from uavform.engine import simulate, simulate_batch
-from uavform.metrics import compute_metrics
+from uavform.engine.loop import simulate, simulate_batch
+from uavform.results.metrics import compute_metrics
 
 ARRAYS = ("t", "step", "position", "velocity", "command", "offset", "leader_position",
           "leader_velocity", "mode", "centre_error")  # fmt: skip

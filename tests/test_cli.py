@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from uavform import dump_scenario, load_run, load_scenario
-from uavform.cli import main
-from uavform.run import TRAJECTORY_COLUMNS
+from uavform.cli.main import main
+from uavform.results.run import TRAJECTORY_COLUMNS
 
 SHORT = ["--set", "simulation.duration=2.0"]
 FIGURES = (

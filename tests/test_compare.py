@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 
 from uavform import load_scenario
-from uavform.cli import main
-from uavform.compare import VARIANTS, parse_variants, variant_scenario
-from uavform.compare_plots import COMPARE_FIGURES
-from uavform.scenario import ScenarioError
+from uavform.cli.main import main
+from uavform.compare.figures import COMPARE_FIGURES
+from uavform.compare.variants import VARIANTS, parse_variants, variant_scenario
+from uavform.config.scenario import ScenarioError
 from uavform.sweep.store import read_runs
 
 SHORT = ["--set", "simulation.duration=3.0"]

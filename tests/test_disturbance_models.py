@@ -12,14 +12,14 @@ import pytest
 
 import uavform
 from uavform import Run, Scenario, ScenarioError
-from uavform.disturbance_record import TRACE_COLUMNS
-from uavform.disturbed import Disturbed
-from uavform.engine import simulate
-from uavform.geometry import min_pair_distance, offsets_to_world
-from uavform.params import BatchParams
-from uavform.plots_disturbances import plot_disturbances
-from uavform.report import render_report
-from uavform.run import TRAJECTORY_COLUMNS, load_run
+from uavform.config.batch import BatchParams
+from uavform.disturbances.disturbed import Disturbed
+from uavform.disturbances.record import TRACE_COLUMNS
+from uavform.engine.loop import simulate
+from uavform.figures.disturbances import plot_disturbances
+from uavform.model.geometry import min_pair_distance, offsets_to_world
+from uavform.results.report import render_report
+from uavform.results.run import TRAJECTORY_COLUMNS, load_run
 
 ONE: dict[str, Any] = {
     "formation.count": 1,

@@ -15,11 +15,11 @@ from hypothesis import strategies as st
 
 import uavform
 from uavform import Run, Scenario
-from uavform import step_numpy as plain
-from uavform.disturbance_record import DISTURBANCE_METRICS, DisturbanceTrace
-from uavform.engine import _backend, simulate, simulate_batch
-from uavform.geometry import offsets_to_world
-from uavform.params import BatchParams
+from uavform.config.batch import BatchParams
+from uavform.disturbances.record import DISTURBANCE_METRICS, DisturbanceTrace
+from uavform.engine import step_numpy as plain
+from uavform.engine.loop import _backend, simulate, simulate_batch
+from uavform.model.geometry import offsets_to_world
 
 TRUE_ARRAYS = (
     "t",

@@ -19,13 +19,13 @@ from hypothesis import strategies as st
 
 import uavform
 from uavform import Run, Scenario
-from uavform.engine import run_batch, runs_from_recording
-from uavform.forces import collision_term, obstacle_term, tracking_term
-from uavform.formation import restricted_space, smooth_offsets, target_offsets
-from uavform.geometry import clip_speed, leader_frame, offsets_to_world
-from uavform.leader import centre_error, leader_speed
-from uavform.params import BatchParams
-from uavform.run import TRAJECTORY_COLUMNS
+from uavform.config.batch import BatchParams
+from uavform.engine.loop import run_batch, runs_from_recording
+from uavform.model.forces import collision_term, obstacle_term, tracking_term
+from uavform.model.formation import restricted_space, smooth_offsets, target_offsets
+from uavform.model.geometry import clip_speed, leader_frame, offsets_to_world
+from uavform.model.leader import centre_error, leader_speed
+from uavform.results.run import TRAJECTORY_COLUMNS
 
 ARRAYS = [f.name for f in fields(Run) if f.name not in ("scenario", "summary", "disturbance")]
 RTOL, ATOL = 1e-9, 1e-9
@@ -477,7 +477,7 @@ def test_table_round_trip_handmade() -> None:
 
 
 def test_run_folder_round_trip_is_lossless(tmp_path) -> None:
-    pytest.importorskip("uavform.folder")
+    pytest.importorskip("uavform.output.folder")
     sc = uavform.load_scenario("paper", {"simulation.duration": 4.0})
     run = uavform.simulate(sc)
     out = run.save(tmp_path / "run", figures=False)

@@ -13,7 +13,7 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from uavform.forces import (
+from uavform.model.forces import (
     collision_term,
     obstacle_clearance,
     obstacle_potential,

@@ -10,8 +10,8 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 import uavform
-from uavform.formation import restricted_space, smooth_offsets, target_offsets
-from uavform.geometry import leader_frame, offsets_to_world
+from uavform.model.formation import restricted_space, smooth_offsets, target_offsets
+from uavform.model.geometry import leader_frame, offsets_to_world
 
 R_DET, W_DET = 75.0, 40.0
 LEADER = (10.0, -20.0, 20.0)

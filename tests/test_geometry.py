@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from uavform.geometry import clip_speed, leader_frame, offsets_to_world
+from uavform.model.geometry import clip_speed, leader_frame, offsets_to_world
 
 finite = st.floats(-100.0, 100.0, allow_nan=False, allow_infinity=False)
 angles = st.floats(-math.pi, math.pi, allow_nan=False)

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from uavform.leader import centre_error, leader_speed
+from uavform.model.leader import centre_error, leader_speed
 
 
 def _speed(e_c: float, v_ref: float, lam: float, e_th: float, scale: float) -> float:

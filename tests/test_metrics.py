@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from uavform import Run, Scenario
-from uavform.metrics import (
+from uavform.results.metrics import (
     clearance_series,
     compute_metrics,
     mode_windows,
@@ -252,9 +252,9 @@ def test_no_stall_in_slot_or_without_repulsion() -> None:
 
 
 def test_large_formations_measure_separation_and_clearance_as_small_ones() -> None:
-    from uavform.forces import obstacle_clearance
-    from uavform.geometry import min_pair_distance
-    from uavform.metrics import LARGE_FORMATION
+    from uavform.model.forces import obstacle_clearance
+    from uavform.model.geometry import min_pair_distance
+    from uavform.results.metrics import LARGE_FORMATION
 
     n = LARGE_FORMATION + 44
     rng = np.random.default_rng(5)

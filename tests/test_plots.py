@@ -1,4 +1,5 @@
-"""Figures (:mod:`uavform.plots`) and ``report.md`` (:mod:`uavform.report`) of short runs."""
+"""Figures (:mod:`uavform.figures.plots`) and ``report.md`` (:mod:`uavform.results.report`) of
+short runs."""
 
 from __future__ import annotations
 
@@ -14,9 +15,9 @@ from matplotlib.figure import Figure
 
 import uavform
 from uavform import Run, Scenario
-from uavform.metrics import METRIC_DESCRIPTIONS
-from uavform.plots import FIGURES, obstacle_regions, save_figures, snapshot_times
-from uavform.report import FIGURE_CAPTIONS, render_report
+from uavform.figures.plots import FIGURES, obstacle_regions, save_figures, snapshot_times
+from uavform.results.metrics import METRIC_DESCRIPTIONS
+from uavform.results.report import FIGURE_CAPTIONS, render_report
 
 SHORT = {"simulation.duration": 8.0}
 SPEC_STEMS = [
@@ -172,7 +173,7 @@ def test_min_separation_draws_d_col_and_the_minimum(runs: dict[str, Run]) -> Non
 
 def test_importing_plots_leaves_pyplot_alone() -> None:
     code = (
-        "import sys, uavform.plots, uavform.report; "
+        "import sys, uavform.figures.plots, uavform.results.report; "
         "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
@@ -225,7 +226,7 @@ def test_figures_drawn_in_worker_processes_equal_those_drawn_here(
 
 
 def test_a_swarm_draws_a_subset_with_one_legend_entry() -> None:
-    from uavform import plot_style as ps
+    from uavform.figures import style as ps
 
     sc = uavform.load_scenario(
         "swarm", {"formation.count": 300, "simulation.duration": 0.1, "obstacles": []}

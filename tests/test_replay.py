@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 
 from uavform import load_run, load_scenario, simulate
-from uavform.cli import main
-from uavform.forces import obstacle_clearance
-from uavform.metrics import mode_windows, separation_series
+from uavform.cli.main import main
+from uavform.model.forces import obstacle_clearance
 from uavform.replay import ReplayLimits, frame_indices, render_replay, replay_data, uav_subset
 from uavform.replay.data import clearance_at, separation_at
 from uavform.replay.page import json_for_html
+from uavform.results.metrics import mode_windows, separation_series
 
 SHORT = ["--set", "simulation.duration=2.0"]
 

@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 
 from uavform import Run, load_scenario, simulate
-from uavform.cli import main
-from uavform.folder import write_run_folder
-from uavform.plot_style import SINGLE_FILE_COLOR
+from uavform.cli.main import main
+from uavform.figures.style import SINGLE_FILE_COLOR
+from uavform.output.folder import write_run_folder
 from uavform.replay import write_replay
 
 ARGS = [

@@ -10,7 +10,7 @@ import pytest
 
 import uavform
 from uavform import Scenario, ScenarioError, dump_scenario, load_scenario
-from uavform.scenario import parse_override
+from uavform.config.scenario import parse_override
 
 
 def _write(tmp_path: Path, text: str, name: str = "bad.toml") -> Path:

@@ -23,27 +23,28 @@ from scipy.spatial import cKDTree
 pytest.importorskip("numba")
 
 import uavform
-from uavform import step_numba, step_numpy
-from uavform.forces import (
+from uavform.config.batch import BatchParams
+from uavform.engine import step_numpy
+from uavform.engine.numba import step as step_numba
+from uavform.model.forces import (
     collision_term,
     obstacle_clearance,
     obstacle_term,
     tracking_term,
 )
-from uavform.formation import restricted_space, smooth_offsets, target_offsets
-from uavform.geometry import leader_frame, min_pair_distance, offsets_to_world
-from uavform.leader import centre_error, leader_speed
-from uavform.params import BatchParams
-from uavform.run import Run
+from uavform.model.formation import restricted_space, smooth_offsets, target_offsets
+from uavform.model.geometry import leader_frame, min_pair_distance, offsets_to_world
+from uavform.model.leader import centre_error, leader_speed
+from uavform.results.run import Run
 
 RTOL = 1e-12
 KERNEL_MODULES = (
-    "uavform.step_numba",
-    "uavform.numba_kernels",
-    "uavform.neighbours",
-    "uavform.obstacle_tree",
-    "uavform.numba_terms",
-    "uavform.fused",
+    "uavform.engine.numba.step",
+    "uavform.engine.numba.kernels",
+    "uavform.engine.numba.neighbours",
+    "uavform.engine.numba.obstacle_tree",
+    "uavform.engine.numba.terms",
+    "uavform.engine.numba.loop",
 )
 SAMPLE_FIELDS = [f.name for f in fields(step_numpy.Sample)]
 RUN_ARRAYS = [f.name for f in fields(Run) if f.name not in ("scenario", "summary", "disturbance")]
@@ -378,8 +379,8 @@ def test_batch_of_mixed_members_matches_numpy() -> None:
         uavform.load_scenario("open-field").with_overrides({"simulation.duration": 3.0}),
         base.with_overrides({"simulation.duration": 5.0, "leader.heading": [0.6, 0.8, 0.0]}),
     ]
-    a = uavform.engine.simulate_batch(scs, backend="numba")
-    b = uavform.engine.simulate_batch(scs, backend="numpy")
+    a = uavform.engine.loop.simulate_batch(scs, backend="numba")
+    b = uavform.engine.loop.simulate_batch(scs, backend="numpy")
     for ra, rb in zip(a, b, strict=True):
         for field in RUN_ARRAYS:
             assert_run_close(getattr(ra, field), getattr(rb, field), field)
@@ -388,7 +389,7 @@ def test_batch_of_mixed_members_matches_numpy() -> None:
 
 # -- module behaviour ----------------------------------------------------------------------------
 def test_auto_backend_is_numba_for_small_and_large_batches() -> None:
-    from uavform import engine
+    from uavform.engine import loop as engine
 
     sc = uavform.load_scenario("paper")
     for batch in (1, 20):
@@ -402,7 +403,7 @@ def test_import_raises_importerror_without_numba(monkeypatch: pytest.MonkeyPatch
         monkeypatch.delitem(sys.modules, mod, raising=False)
     monkeypatch.setitem(sys.modules, "numba", None)
     with pytest.raises(ImportError):
-        importlib.import_module("uavform.step_numba")
+        importlib.import_module("uavform.engine.numba.step")
 
 
 def test_import_compiles_nothing() -> None:
@@ -417,7 +418,7 @@ def test_import_compiles_nothing() -> None:
 
 # -- the fused whole-run loop ------------------------------------------------------------------
 def test_fused_loop_serves_small_members_and_not_swarms() -> None:
-    from uavform import fused
+    from uavform.engine.numba import loop as fused
 
     small = BatchParams.from_scenarios([uavform.load_scenario("paper")])
     big = BatchParams.from_scenarios(
@@ -431,9 +432,9 @@ def test_fused_thinned_and_metrics_only_runs_match_numpy(every: int) -> None:
     base = uavform.load_scenario("narrow-passage")
     scs = [base, base.with_overrides({"simulation.duration": 11.0, "formation.count": 3})]
     for metrics_only in (False, True):
-        a = uavform.engine.simulate_batch(scs, backend="numba", record_every=every,
+        a = uavform.engine.loop.simulate_batch(scs, backend="numba", record_every=every,
                                           metrics_only=metrics_only)  # fmt: skip
-        b = uavform.engine.simulate_batch(scs, backend="numpy", record_every=every,
+        b = uavform.engine.loop.simulate_batch(scs, backend="numpy", record_every=every,
                                           metrics_only=metrics_only)  # fmt: skip
         for ra, rb in zip(a, b, strict=True):
             np.testing.assert_array_equal(ra.step, rb.step)
@@ -443,7 +444,7 @@ def test_fused_thinned_and_metrics_only_runs_match_numpy(every: int) -> None:
 
 
 def test_fused_progress_reports_chunks() -> None:
-    from uavform import fused
+    from uavform.engine.numba import loop as fused
 
     sc = uavform.load_scenario("paper")
     calls: list[tuple[int, int]] = []

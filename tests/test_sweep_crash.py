@@ -12,8 +12,8 @@ import textwrap
 import time
 from pathlib import Path
 
-from uavform.cli import main
-from uavform.metrics import METRIC_DESCRIPTIONS
+from uavform.cli.main import main
+from uavform.results.metrics import METRIC_DESCRIPTIONS
 from uavform.sweep.engines import InlineEngine
 from uavform.sweep.runner import open_store, run_sweep
 from uavform.sweep.spec import load_sweep
@@ -49,7 +49,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_table(tmp_path: Path) -> No
     sweep_file = tmp_path / "crash.toml"
     sweep_file.write_text(textwrap.dedent(STUDY), encoding="utf-8")
     db = tmp_path / "crash.sqlite"
-    code = "import sys; from uavform.cli import main; sys.exit(main(sys.argv[1:]))"
+    code = "import sys; from uavform.cli.main import main; sys.exit(main(sys.argv[1:]))"
     proc = subprocess.Popen(
         [sys.executable, "-c", code, "sweep", str(sweep_file), "--db", str(db), *ARGS],
         stdout=subprocess.DEVNULL,

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from uavform import ScenarioError
-from uavform.disturbance_record import DISTURBANCE_METRICS
+from uavform.disturbances.record import DISTURBANCE_METRICS
 from uavform.sweep.criteria import bounds_of, judge, wilson
 from uavform.sweep.curves import curve_figure, curve_table, success_curve
 from uavform.sweep.engines import InlineEngine

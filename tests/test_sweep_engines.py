@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from uavform.metrics import METRIC_DESCRIPTIONS
+from uavform.results.metrics import METRIC_DESCRIPTIONS
 from uavform.sweep.engines import DaskEngine, Engine, InlineEngine, LocalEngine
 from uavform.sweep.runner import open_store, run_sweep
 from uavform.sweep.spec import SweepPlan, load_sweep

@@ -14,9 +14,9 @@ import pytest
 
 import uavform.sweep.engines as engines
 from uavform import ScenarioError, load_scenario, simulate
-from uavform.cli import main
-from uavform.metrics import METRIC_DESCRIPTIONS
-from uavform.sweep.commands import sweep as sweep_command
+from uavform.cli.main import main
+from uavform.cli.sweep import sweep as sweep_command
+from uavform.results.metrics import METRIC_DESCRIPTIONS
 from uavform.sweep.criteria import judge, wilson
 from uavform.sweep.engines import MAX_ATTEMPTS, Batch, InlineEngine
 from uavform.sweep.report import write_report

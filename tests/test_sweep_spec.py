@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from uavform import ScenarioError, dump_scenario, load_scenario
-from uavform.scenario import Scenario
+from uavform.config.scenario import Scenario
 from uavform.sweep.generators import Corridor, Forest, Gap, generate_obstacles
 from uavform.sweep.spec import load_sweep
 

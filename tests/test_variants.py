@@ -11,12 +11,13 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import uavform
-from uavform import engine, step_numpy
-from uavform.cbf import barrier_rows
-from uavform.command_terms import escape_term, limit_accel
-from uavform.formation_aware import FormationAwareFlag
-from uavform.params import BatchParams
-from uavform.scenario import ScenarioError, dump_scenario, load_scenario
+from uavform.config.batch import BatchParams
+from uavform.config.scenario import ScenarioError, dump_scenario, load_scenario
+from uavform.controllers.cbf import barrier_rows
+from uavform.controllers.formation_aware import FormationAwareFlag
+from uavform.engine import loop as engine
+from uavform.engine import step_numpy
+from uavform.model.escape import escape_term, limit_accel
 
 ARRAYS = ("position", "velocity", "command", "offset", "leader_position", "mode", "centre_error")
 
@@ -239,7 +240,7 @@ def test_cbf_keeps_the_margin_on_paper() -> None:
 def test_cbf_filter_is_the_projection_on_one_constraint() -> None:
     """One UAV, one obstacle in range: the QP's solution is the nominal command projected onto
     the half-space ``a·u ≥ b`` (closed form); a command already inside is returned as it is."""
-    from uavform.cbf import CbfStats, cbf_filter
+    from uavform.controllers.cbf import CbfStats, cbf_filter
 
     sc = load_scenario(
         "open-field",

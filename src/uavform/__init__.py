@@ -5,17 +5,17 @@ between a V-shape and a single file, avoids obstacles with a regularised artific
 field, keeps UAVs apart and bounds speed (SPEC §1). Importing the package does no work.
 """
 
-from uavform.compare import VARIANTS, compare_scenario
-from uavform.controller_options import ControllerOptions
-from uavform.engine import simulate
-from uavform.run import Run, RunFolderError, load_run
-from uavform.scenario import (
+from uavform.compare.variants import VARIANTS, compare_scenario
+from uavform.config.controller_options import ControllerOptions
+from uavform.config.scenario import (
     Scenario,
     ScenarioError,
     builtin_scenarios,
     dump_scenario,
     load_scenario,
 )
+from uavform.engine.loop import simulate
+from uavform.results.run import Run, RunFolderError, load_run
 
 __version__ = "0.1.0"
 

@@ -2,6 +2,6 @@
 
 import sys
 
-from uavform.cli import main
+from uavform.cli.main import main
 
 sys.exit(main())

@@ -1,6 +1,7 @@
 """What the replay page shows, as JSON-ready data: decimated samples and live measures.
 
-Contract: :func:`replay_data` reads a :class:`~uavform.run.Run` (which may itself be recorded
+Contract: :func:`replay_data` reads a :class:`~uavform.results.run.Run` (which may itself be
+recorded
 every m-th sample, see ``run.step``) and returns a dict of plain JSON values. The large arrays
 (positions ``(F, S, 3)``, desired positions ``(F, S, 3)``, leader ``(F, 3)``, m) are little-endian
 float32 encoded as base64 strings, so the page stays small and decodes them without parsing
@@ -19,13 +20,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uavform import plot_style as ps
-from uavform.geometry import min_pair_distance
-from uavform.metrics import mode_windows
+from uavform.figures import style as ps
+from uavform.model.geometry import min_pair_distance
+from uavform.results.metrics import mode_windows
 
 if TYPE_CHECKING:
-    from uavform.run import Run
-    from uavform.scenario import Scenario
+    from uavform.config.scenario import Scenario
+    from uavform.results.run import Run
 
 __all__ = [
     "ReplayLimits",

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 from uavform.replay.data import ReplayLimits, replay_data
 
 if TYPE_CHECKING:
-    from uavform.run import Run
+    from uavform.results.run import Run
 
 __all__ = [
     "REPLAY_FILE",

@@ -6,7 +6,7 @@ Data flow: :mod:`~uavform.sweep.spec` (validated file → runs, with
 :mod:`~uavform.sweep.runner` (batches to an engine of :mod:`~uavform.sweep.engines`, results to
 :mod:`~uavform.sweep.store`) → :mod:`~uavform.sweep.report` (with
 :mod:`~uavform.sweep.criteria` and :mod:`~uavform.sweep.figures`). The commands are in
-:mod:`~uavform.sweep.commands`. Importing the package does no work.
+:mod:`~uavform.cli.sweep`. Importing the package does no work.
 """
 
 from uavform.sweep.criteria import CRITERIA, judge, wilson

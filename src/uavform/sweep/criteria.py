@@ -11,7 +11,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from uavform.scenario import Scenario
+from uavform.config.scenario import Scenario
 
 __all__ = ["CRITERIA", "SPEED_RTOL", "Bounds", "bounds_of", "judge", "wilson"]
 

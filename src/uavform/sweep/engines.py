@@ -26,8 +26,8 @@ from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
-from uavform.engine import simulate_batch
-from uavform.scenario import Scenario
+from uavform.config.scenario import Scenario
+from uavform.engine.loop import simulate_batch
 from uavform.sweep.store import Outcome
 
 __all__ = [

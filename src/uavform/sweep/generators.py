@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from uavform.scenario import Obstacle, Scenario
+from uavform.config.scenario import Obstacle, Scenario
 
 __all__ = [
     "Corridor",

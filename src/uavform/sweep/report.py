@@ -23,7 +23,7 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
-from uavform.plot_style import DPI
+from uavform.figures.style import DPI
 from uavform.sweep.criteria import CRITERIA, Bounds, judge, wilson
 from uavform.sweep.figures import distribution_figure, success_figure
 from uavform.sweep.store import read_runs, read_sweep

@@ -2,8 +2,8 @@
 
 Contract: :func:`load_sweep` reads a sweep TOML file, validates it (strict, unknown keys
 refused), and expands it into a :class:`SweepPlan` — every run's fully validated
-:class:`~uavform.scenario.Scenario`, its resolved TOML and its ``run_id`` — before anything
-runs. Bad input raises :class:`~uavform.scenario.ScenarioError` with one
+:class:`~uavform.config.scenario.Scenario`, its resolved TOML and its ``run_id`` — before anything
+runs. Bad input raises :class:`~uavform.config.scenario.ScenarioError` with one
 ``error: FILE: FIELD: RULE`` line per problem, including a random draw or generated obstacle
 field that would give an invalid scenario (the sweep is refused, nothing is run).
 
@@ -29,7 +29,7 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from uavform.scenario import Scenario, ScenarioError, dump_scenario, load_scenario
+from uavform.config.scenario import Scenario, ScenarioError, dump_scenario, load_scenario
 from uavform.sweep.distributions import Distribution
 from uavform.sweep.generators import GeneratorError, ObstacleField, generate_obstacles
 
@@ -271,7 +271,7 @@ def load_sweep(path: str | Path, *, base_override: Scenario | None = None) -> Sw
     """Read, validate and expand the sweep file at ``path`` into a :class:`SweepPlan`.
 
     ``base_override``, when given, is the base scenario instead of the file's ``base``.
-    Raises :class:`~uavform.scenario.ScenarioError` (``error: FILE: FIELD: RULE`` lines) on a
+    Raises :class:`~uavform.config.scenario.ScenarioError` (``error: FILE: FIELD: RULE`` lines) on a
     bad file, a bad base scenario, or any run whose scenario would be invalid.
     """
     path = Path(path)

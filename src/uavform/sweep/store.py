@@ -4,7 +4,7 @@ Contract: one file holds one sweep. Table ``sweep`` (one row) describes it — t
 text, seed, run count, fingerprint of its run ids, creation time, uavform version; table
 ``runs`` holds one row per run — ``run_id`` (primary key), ``status`` (``done`` / ``failed``),
 the grid point, sample and drawn parameters, every metric of
-:data:`~uavform.metrics.METRIC_DESCRIPTIONS` in its own column (list-valued ones as JSON
+:data:`~uavform.results.metrics.METRIC_DESCRIPTIONS` in its own column (list-valued ones as JSON
 text), ``error``, ``wall_time_s`` and the resolved scenario TOML; table ``sessions`` logs each
 invocation (engine, workers, runs, rate). Each finished batch is committed in one transaction
 with ``synchronous = FULL``, so a kill at any moment loses only runs not yet committed and
@@ -24,8 +24,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from uavform.disturbance_record import DISTURBANCE_METRICS
-from uavform.metrics import METRIC_DESCRIPTIONS
+from uavform.disturbances.record import DISTURBANCE_METRICS
+from uavform.results.metrics import METRIC_DESCRIPTIONS
 
 __all__ = [
     "LIST_METRICS",

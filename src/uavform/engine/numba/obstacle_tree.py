@@ -1,0 +1,254 @@
+"""The obstacle index of the compiled backend: a bounding-volume tree over obstacle spheres.
+
+Contract: numba-compiled functions. Obstacles do not move, so the trees are built once per
+``BatchParams`` (:func:`obstacle_tree`, one median-split tree over the spheres' boxes per
+member). :func:`tree_obstacles` returns a UAV's obstacle term — every obstacle with
+``d_ij < d_obs``, tested with the reference's formula and summed in index order — and its
+exact clearance ``min_j d_ij`` by branch and bound: a box is never farther than the spheres
+inside it, so a node farther than ``max(d_obs, best so far)`` (plus a margin of 1e-9,
+relative) holds neither an active obstacle nor a better clearance. The query is inlined into
+its caller and reassigns no array in a loop (numba would pay reference counts there).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavform.engine.numba.terms import dot3, jit, nearer, obstacle_push, sq3
+
+__all__ = ["LEAF_SIZE", "STACK", "Tree", "obstacle_tree", "tree_obstacles"]
+
+Array = NDArray[np.float64]
+Mask = NDArray[np.bool_]
+Index = NDArray[np.int64]
+Vec = tuple[float, float, float]
+
+#: ``(node_off (B+1,), lo (K, 3), hi (K, 3), child (K,), start (K,), count (K,), items (I,))``;
+#: a query needs scratch stacks of :data:`STACK` entries (depth + 2 of a median split suffices):
+#: member ``b`` owns nodes ``node_off[b] …`` (its root first); ``child`` is the left child
+#: (the right one follows it) or −1 for a leaf; ``start, count`` index ``items`` (obstacles).
+Tree = tuple[Index, Array, Array, Index, Index, Index, Index]
+
+TREE_MARGIN = 1e-9
+#: Obstacles per leaf.
+LEAF_SIZE = 4
+#: Scratch stack length of a tree query: a median-split tree over 2**120 obstacles fits.
+STACK = 128
+
+
+@jit()
+def _sort_prefix(a: Index, n: int) -> None:
+    """Sort ``a[:n]`` in place (insertion sort for the usual handful, else numpy's)."""
+    if n > 32:
+        a[:n] = np.sort(a[:n])
+        return
+    for k in range(1, n):
+        x = a[k]
+        t = k - 1
+        while t >= 0 and a[t] > x:
+            a[t + 1] = a[t]
+            t -= 1
+        a[t + 1] = x
+
+
+@jit()
+def obstacle_tree(centers: Array, radii: Array, mask: Mask) -> Tree:
+    """Bounding-volume trees over the real obstacles of every member (see :data:`Tree`).
+
+    ``centers`` ``(B, M, 3)`` m, ``radii`` ``(B, M)`` m, ``mask`` ``(B, M)``.
+    """
+    n_b, m_slots = radii.shape
+    node_off = np.zeros(n_b + 1, dtype=np.int64)
+    item_off = np.zeros(n_b + 1, dtype=np.int64)
+    for b in range(n_b):
+        m = 0
+        for j in range(m_slots):
+            if mask[b, j]:
+                m += 1
+        node_off[b + 1] = node_off[b] + (2 * m - 1 if m > 0 else 0)
+        item_off[b + 1] = item_off[b] + m
+    n_nodes = node_off[n_b]
+    lo = np.zeros((n_nodes, 3))
+    hi = np.zeros((n_nodes, 3))
+    child = np.full(n_nodes, -1, dtype=np.int64)
+    start = np.zeros(n_nodes, dtype=np.int64)
+    count = np.zeros(n_nodes, dtype=np.int64)
+    items = np.empty(item_off[n_b], dtype=np.int64)
+    for b in range(n_b):
+        base, first = node_off[b], item_off[b]
+        m = item_off[b + 1] - first
+        if m == 0:
+            continue
+        k = first
+        for j in range(m_slots):
+            if mask[b, j]:
+                items[k] = j
+                k += 1
+        stack = np.empty((2 * m, 3), dtype=np.int64)  # (node, first item, end item)
+        stack[0, 0], stack[0, 1], stack[0, 2] = base, first, first + m
+        sp, free = 1, base + 1
+        while sp > 0:
+            sp -= 1
+            node, s, e = stack[sp, 0], stack[sp, 1], stack[sp, 2]
+            start[node], count[node] = s, e - s
+            cmin = np.full(3, np.inf)
+            cmax = np.full(3, -np.inf)
+            lo[node, :] = np.inf
+            hi[node, :] = -np.inf
+            for q in range(s, e):
+                j = items[q]
+                rho = radii[b, j]
+                for a in range(3):
+                    c = centers[b, j, a]
+                    lo[node, a] = min(lo[node, a], c - rho)
+                    hi[node, a] = max(hi[node, a], c + rho)
+                    cmin[a] = min(cmin[a], c)
+                    cmax[a] = max(cmax[a], c)
+            if e - s <= LEAF_SIZE:
+                continue
+            axis = int(np.argmax(cmax - cmin))
+            sub = items[s:e].copy()
+            order = np.argsort(centers[b, sub, axis], kind="mergesort")
+            items[s:e] = sub[order]
+            mid = (s + e) // 2
+            child[node] = free
+            stack[sp, 0], stack[sp, 1], stack[sp, 2] = free, s, mid
+            stack[sp + 1, 0], stack[sp + 1, 1], stack[sp + 1, 2] = free + 1, mid, e
+            sp += 2
+            free += 2
+    return node_off, lo, hi, child, start, count, items
+
+
+@jit()
+def _box_distance2(x0: float, x1: float, x2: float, lo: Array, hi: Array, node: int) -> float:
+    """Squared distance (m²) from ``x`` to a node's box (0 inside)."""
+    g0: float = max(lo[node, 0] - x0, 0.0, x0 - hi[node, 0])
+    g1: float = max(lo[node, 1] - x1, 0.0, x1 - hi[node, 1])
+    g2: float = max(lo[node, 2] - x2, 0.0, x2 - hi[node, 2])
+    return g0 * g0 + g1 * g1 + g2 * g2
+
+
+@jit(inline=True)
+def _tree_gather(
+    x0: float,
+    x1: float,
+    x2: float,
+    b: int,
+    tree: Tree,
+    centers_b: Array,
+    radii_b: Array,
+    rho_max: float,
+    d_obs: float,
+    buf: Index,
+    stack: Index,
+    bound: Array,
+) -> tuple[int, float]:
+    """Obstacles with ``d_ij < d_obs`` into ``buf`` while it has room; returns their count and
+    the clearance (m). ``stack``, ``bound`` are scratch of at least the tree's depth + 2."""
+    node_off, lo, hi, child, start, count, items = tree
+    margin = TREE_MARGIN * (1.0 + d_obs + 2.0 * (abs(x0) + abs(x1) + abs(x2) + rho_max))
+    stack[0], bound[0] = node_off[b], 0.0
+    sp = 1
+    clear = np.inf
+    cnt = 0
+    while sp > 0:
+        sp -= 1
+        node = stack[sp]
+        reach = max(clear, d_obs) * (1.0 + TREE_MARGIN) + margin
+        if bound[sp] > reach * reach:  # squared box distance
+            continue
+        left = child[node]
+        if left < 0:
+            for q in range(start[node], start[node] + count[node]):
+                j = items[q]
+                d0, d1, d2 = x0 - centers_b[j, 0], x1 - centers_b[j, 1], x2 - centers_b[j, 2]
+                rho = radii_b[j]
+                clear = nearer(clear, sq3(d0, d1, d2), rho)
+                s = dot3(d0, d1, d2, d0, d1, d2)
+                close = s <= (d_obs + rho) * (d_obs + rho) * (1.0 + 1e-12)  # else surely not
+                if close and math.sqrt(s) - rho < d_obs:
+                    if cnt < buf.size:
+                        buf[cnt] = j
+                    cnt += 1
+            continue
+        bl = _box_distance2(x0, x1, x2, lo, hi, left)
+        br = _box_distance2(x0, x1, x2, lo, hi, left + 1)
+        near, far, bn, bf = (left, left + 1, bl, br) if bl <= br else (left + 1, left, br, bl)
+        stack[sp], bound[sp] = far, bf
+        stack[sp + 1], bound[sp + 1] = near, bn
+        sp += 2
+    return cnt, clear
+
+
+@jit(inline=True)
+def _tree_sum(
+    x0: float,
+    x1: float,
+    x2: float,
+    centers_b: Array,
+    radii_b: Array,
+    buf: Index,
+    cnt: int,
+    k_obs: float,
+    d_obs: float,
+    d_min: float,
+    r0: float,
+    r1: float,
+    r2: float,
+) -> Vec:
+    """The obstacle term from the ``cnt`` gathered obstacles, summed in index order."""
+    _sort_prefix(buf, cnt)
+    f0 = f1 = f2 = 0.0
+    for t in range(cnt):
+        j = buf[t]
+        d0, d1, d2 = x0 - centers_b[j, 0], x1 - centers_b[j, 1], x2 - centers_b[j, 2]
+        dist = math.sqrt(dot3(d0, d1, d2, d0, d1, d2))
+        g0, g1, g2 = obstacle_push(d0, d1, d2, dist, radii_b[j], k_obs, d_obs, d_min, r0, r1, r2)
+        f0 += g0
+        f1 += g1
+        f2 += g2
+    return f0, f1, f2
+
+
+@jit(inline=True)
+def tree_obstacles(
+    x0: float,
+    x1: float,
+    x2: float,
+    b: int,
+    tree: Tree,
+    centers_b: Array,
+    radii_b: Array,
+    rho_max: float,
+    k_obs: float,
+    d_obs: float,
+    d_min: float,
+    r0: float,
+    r1: float,
+    r2: float,
+    buf: Index,
+    stack: Index,
+    bound: Array,
+) -> tuple[float, float, float, float]:
+    """Obstacle term (m/s²) and clearance (m) of a UAV at finite ``x`` from member ``b``'s tree
+    (which must hold at least one obstacle). ``buf``, ``stack``, ``bound`` are scratch.
+
+    The search visits every node whose box lies within ``max(d_obs, best clearance so far)``
+    (plus a margin), nearer child first: all obstacles with ``d_ij < d_obs`` and the one of
+    least clearance are met; the active ones are summed in index order.
+    """
+    cnt, clear = _tree_gather(x0, x1, x2, b, tree, centers_b, radii_b, rho_max, d_obs, buf,
+                              stack, bound)  # fmt: skip
+    if cnt > buf.size:
+        big = np.empty(cnt, dtype=np.int64)
+        cnt, clear = _tree_gather(x0, x1, x2, b, tree, centers_b, radii_b, rho_max, d_obs, big,
+                                  stack, bound)  # fmt: skip
+        f0, f1, f2 = _tree_sum(x0, x1, x2, centers_b, radii_b, big, cnt, k_obs, d_obs, d_min,
+                               r0, r1, r2)  # fmt: skip
+    else:
+        f0, f1, f2 = _tree_sum(x0, x1, x2, centers_b, radii_b, buf, cnt, k_obs, d_obs, d_min,
+                               r0, r1, r2)  # fmt: skip
+    return f0, f1, f2, clear

@@ -1,0 +1,541 @@
+"""The figures of a run: the paper's Figs. 2–8, plus speed and obstacle clearance.
+
+Contract: one function per figure, ``plot_X(run, ax=None)``. Each draws into the Axes it is
+given (or into a new :class:`matplotlib.figure.Figure` it creates) and returns the Axes; it
+never touches pyplot, never calls ``show()`` and changes no global state. :data:`FIGURES` maps
+the file stems of SPEC §3 to these functions, in that order; :func:`save_figures` writes them.
+Distances are in m, speeds in m/s, times in s; UAV ``i`` has the same colour in every figure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from uavform.figures import style as ps
+from uavform.figures.disturbances import plot_disturbances
+from uavform.results.metrics import (
+    clearance_series,
+    position_errors,
+    separation_series,
+    velocity_errors,
+)
+from uavform.results.metrics import mode_windows as _mode_windows
+from uavform.results.run import Run
+
+__all__ = [
+    "FIGURES",
+    "Snapshot",
+    "obstacle_regions",
+    "plot_clearance",
+    "plot_min_separation",
+    "plot_mode",
+    "plot_position_error",
+    "plot_snapshots",
+    "plot_speed",
+    "plot_trajectories_3d",
+    "plot_trajectories_xy",
+    "plot_velocity_error",
+    "save_figure",
+    "save_figures",
+    "snapshot_times",
+]
+
+_PHASES = ("before", "within", "after")
+_TRAIL = 1.5  # s of past flight drawn behind each UAV in a snapshot
+_SETTLED = 1.0  # m: formation counts as recovered when every position error is below this
+
+
+# -- trajectories -----------------------------------------------------------------------------
+def plot_trajectories_3d(run: Run, ax: Any = None) -> Any:
+    """3-D flight paths of every UAV (m), leader path dashed, obstacles as spheres to scale.
+
+    Paper Fig. 2. ``run.position``: ``(K+1, N, 3)``. Axes are equal in scale (box aspect set
+    from the data ranges). ``ax`` must be a 3-D Axes when given; returns it.
+    """
+    lo, hi = ps.data_extent(run, [0, 1, 2])
+    span = np.maximum(hi - lo, 1.0)
+    # A long, narrow route is seen from its side on a wide figure; anything else obliquely.
+    ratio = span[0] / span[1]
+    long_axis = 0 if ratio > 2.5 else 1 if ratio < 1 / 2.5 else None
+    zoom = 1.0
+    if ax is None:
+        fig = Figure(figsize=(13.0, 4.6) if long_axis is not None else (10.0, 7.5))
+        ax = fig.add_subplot(projection="3d")
+        fig.subplots_adjust(left=0.0, right=0.86, bottom=0.0, top=0.95)
+        zoom = 2.0 if long_axis is not None else 1.0
+    ps.draw_obstacle_spheres(ax, run.scenario)
+    colors = ps.uav_colors(run.count)
+    for i in ps.drawn_uavs(run.count):
+        c = colors[i]
+        p = run.position[:, i]
+        ax.plot(*p.T, color=c, lw=1.4, label=ps.uav_label(i), clip_on=False)
+        ax.plot(*p[:1].T, "o", color=c, ms=4, clip_on=False)
+    lp = run.leader_position
+    ax.plot(*lp.T, "--", color=ps.LEADER_COLOR, lw=1.0, label="leader", clip_on=False)
+    # One scale on all three axes, so the spheres stay round; the route is nearly flat, so the
+    # z window is widened (not stretched) to give the box a visible height.
+    mid = (hi + lo) / 2
+    half = np.maximum(span / 2, 1.0)
+    half[2] = max(half[2], 0.12 * half[:2].max())
+    ax.set_xlim(mid[0] - half[0], mid[0] + half[0])
+    ax.set_ylim(mid[1] - half[1], mid[1] + half[1])
+    ax.set_zlim(mid[2] - half[2], mid[2] + half[2])
+    ax.set_box_aspect(tuple(2 * half), zoom=zoom)
+    ax.set_proj_type("ortho")  # no perspective: one scale across the whole box
+    ax.view_init(elev=38, azim={0: -80, 1: -10, None: -60}[long_axis])
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(6 if axis is not ax.zaxis else 3))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(f"{run.scenario.name}: 3-D flight paths of {run.count} UAVs (equal scale)"
+                 f"{ps.drawn_note(run.count)}")  # fmt: skip
+    handles, labels = ps.compact_legend(*ax.get_legend_handles_labels())
+    if run.scenario.obstacles:
+        handles += ps.proxy_handles(
+            [("obstacle", {"facecolor": ps.OBSTACLE_FACE, "edgecolor": ps.OBSTACLE_EDGE})]
+        )
+        labels.append("obstacle")
+    ax.legend(
+        handles,
+        labels,
+        loc="upper right",
+        bbox_to_anchor=(0.99, 0.97),
+        bbox_transform=ax.figure.transFigure,
+        fontsize="small",
+        ncol=1 if len(handles) <= 12 else 2,
+    )
+    return ax
+
+
+def plot_trajectories_xy(run: Run, ax: Axes | None = None) -> Axes:
+    """Horizontal-plane (x–y, m) paths with obstacle outlines at radius ρ, equal aspect.
+
+    Paper Fig. 4. Dotted rings mark where obstacle repulsion starts (``ρ + d_obs``); circles
+    mark the start of each path, the leader path is dashed. Returns the Axes.
+    """
+    lo, hi = ps.data_extent(run, [0, 1])
+    span = np.maximum(hi - lo, 1.0)
+    ratio = float(span[0] / span[1])
+    if ratio >= 1.6:  # a long route along x: a wide figure
+        size = (13.0, float(np.clip(10.5 / ratio + 1.6, 3.5, 8.0)))
+    else:  # room on the right for the legend
+        size = (float(np.clip(6.5 * ratio + 3.0, 5.0, 13.0)), 7.5)
+    ax = ps.new_axes(ax, size)
+    ps.draw_obstacle_circles(ax, run.scenario, influence=True)
+    colors = ps.uav_colors(run.count)
+    for i in ps.drawn_uavs(run.count):
+        c = colors[i]
+        p = run.position[:, i]
+        ax.plot(p[:, 0], p[:, 1], color=c, lw=1.4, label=ps.uav_label(i), zorder=3)
+        ax.plot(p[0, 0], p[0, 1], "o", color=c, ms=4, zorder=3)
+    lp = run.leader_position
+    ax.plot(lp[:, 0], lp[:, 1], "--", color=ps.LEADER_COLOR, lw=1.0, label="leader", zorder=2)
+    ax.set_aspect("equal", adjustable="box")
+    pad = 0.04 * span.max()
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"{run.scenario.name}: horizontal-plane paths (dots: start), equal scale"
+                 f"{ps.drawn_note(run.count)}")  # fmt: skip
+    ax.grid(True, alpha=0.3)
+    ps.outside_legend(ax)
+    return ax
+
+
+# -- snapshots --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Snapshot:
+    """One panel of :func:`plot_snapshots`: sample ``index`` k, ``phase`` and ``region``.
+
+    ``phase`` is ``before``/``within``/``after`` an obstacle region (``region`` 0-based, into
+    :func:`obstacle_regions`), or ``start``/``middle``/``end`` when there is no region.
+    """
+
+    index: int
+    phase: str
+    region: int | None
+
+
+def _forward_extent(offsets: Sequence[Sequence[float]]) -> float:
+    f = [o[0] for o in offsets]
+    return max(f) - min(f)
+
+
+def obstacle_regions(run: Run) -> list[tuple[float, float]]:
+    """Obstacle regions ``[s_start, s_end]`` along the leader's forward axis, m from its start.
+
+    Each obstacle covers ``s_j ± ρ_j``; two obstacles belong to one region when the gap between
+    them is shorter than the formation length plus ``2 d_obs`` — then there is no moment when
+    the whole formation is out of reach of both. Sorted by ``s_start``.
+    """
+    sc = run.scenario
+    centers, radii = ps.obstacle_arrays(sc)
+    if not radii.size:
+        return []
+    d_f, _, _ = ps.leader_frame(sc)
+    s = (centers - np.array(sc.leader.start)) @ d_f
+    spans = sorted(zip(s - radii, s + radii, strict=True))
+    form = sc.formation
+    gap = max(_forward_extent(form.v_shape), _forward_extent(form.single_file))
+    gap += 2 * sc.control.d_obs
+    out = [[float(spans[0][0]), float(spans[0][1])]]
+    for a, b in spans[1:]:
+        if a - out[-1][1] < gap:
+            out[-1][1] = max(out[-1][1], float(b))
+        else:
+            out.append([float(a), float(b)])
+    return [(a, b) for a, b in out]
+
+
+def snapshot_times(run: Run) -> list[Snapshot]:
+    """The panels of :func:`plot_snapshots`, in time order.
+
+    Along the leader's forward axis, per region ``[a, b]`` (see :func:`obstacle_regions`), with
+    ``a*`` the nearer of ``a − d_obs`` and the detection range ahead of the region's first
+    obstacle centre: *before* is the last V-shape sample with the formation front short of
+    ``a*`` (after the previous region's *after*); *within* is the sample where the formation
+    overlaps the region with its centre nearest the region's middle, preferring single-file
+    samples; *after* is the first sample, before the next region's ``a*``, with every UAV past
+    ``b + d_obs`` and tracking within 1 m — failing that, the first V-shape sample with every UAV
+    past ``b``. Panels the run never reaches are left out (and every region after one it ends
+    in); with none at all: start, middle and end.
+    """
+    sc = run.scenario
+    start = np.array(sc.leader.start)
+    d_f, _, _ = ps.leader_frame(sc)
+    s = (run.position - start) @ d_f  # (K+1, N), m along the route
+    front, back, mid = s.max(axis=1), s.min(axis=1), s.mean(axis=1)
+    centers, _ = ps.obstacle_arrays(sc)
+    s_obs = (centers - start) @ d_f
+    v_mode = ~run.mode
+    settled = (position_errors(run).max(axis=1) < _SETTLED) & v_mode
+    d_obs = sc.control.d_obs
+    regions = obstacle_regions(run)
+    near = [
+        min(a - d_obs, float(s_obs[(s_obs >= a) & (s_obs <= b)].min()) - sc.detection.range)
+        for a, b in regions
+    ]
+    k_all = np.arange(len(run.t))
+    out: list[Snapshot] = []
+    lower = 0  # no panel of a region precedes the previous region's "after"
+    for r, (a, b) in enumerate(regions):
+        ahead = (front <= near[r]) & (k_all >= lower)
+        cand = np.flatnonzero(ahead & v_mode) if (ahead & v_mode).any() else np.flatnonzero(ahead)
+        if cand.size:
+            out.append(Snapshot(int(cand[-1]), "before", r))
+        overlap = (front >= a) & (back <= b)
+        pool = overlap & run.mode if (overlap & run.mode).any() else overlap
+        if pool.any():
+            idx = np.flatnonzero(pool)
+            out.append(Snapshot(int(idx[np.argmin(np.abs(mid[idx] - (a + b) / 2))]), "within", r))
+        limit = np.ones_like(v_mode)
+        if r + 1 < len(regions):
+            limit = front <= near[r + 1]
+        for ok in ((back >= b + d_obs) & settled & limit, (back >= b) & v_mode, back >= b):
+            if ok.any():
+                lower = int(np.flatnonzero(ok)[0])
+                out.append(Snapshot(lower, "after", r))
+                break
+        else:
+            break  # the run ends inside this region: later regions are never reached
+    if not out:
+        k = len(run.t) - 1
+        out = [Snapshot(0, "start", None), Snapshot(k // 2, "middle", None)]
+        out.append(Snapshot(k, "end", None))
+    return out
+
+
+def _draw_snapshot(ax: Axes, run: Run, snap: Snapshot, half: float, title: str) -> None:
+    k = snap.index
+    colors = ps.uav_colors(run.count)
+    centre = run.position[k, :, :2].mean(axis=0)
+    ps.draw_obstacle_circles(ax, run.scenario, label=False)
+    k0 = max(0, k - round(_TRAIL / run.scenario.simulation.dt))
+    lp = run.leader_position
+    ax.plot(lp[:, 0], lp[:, 1], "--", color=ps.LEADER_COLOR, lw=0.6, alpha=0.5, zorder=2)
+    desired = run.desired_position[k]
+    for i in ps.drawn_uavs(run.count):
+        c = colors[i]
+        p = run.position[k0 : k + 1, i]
+        ax.plot(p[:, 0], p[:, 1], color=c, lw=1.0, alpha=0.6, zorder=3)
+        ax.plot(*zip(p[-1, :2], desired[i, :2], strict=True), color=c, lw=0.8, zorder=3)
+        ax.plot(*desired[i, :2], "o", mfc="none", mec=c, ms=9, mew=1.4, zorder=4)
+        ax.plot(*p[-1, :2], "o", color=c, ms=6, zorder=5)
+    ax.plot(*lp[k, :2], "x", color=ps.LEADER_COLOR, ms=7, mew=1.6, zorder=5)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    mode = "single file (χ = 1)" if run.mode[k] else "V-shape (χ = 0)"
+    ax.set_title(f"{title}\nt = {run.t[k]:.2f} s — {mode}", fontsize="medium")
+    ax.grid(True, alpha=0.3)
+
+
+def _snapshot_legend(run: Run) -> list[Any]:
+    colors = ps.uav_colors(run.count)
+    items: list[tuple[str, dict[str, Any]]] = [
+        (ps.uav_label(i), {"color": c, "marker": "o", "ls": "none"}) for i, c in enumerate(colors)
+    ]
+    if run.count > ps.MAX_LEGEND_UAVS:  # one entry for a swarm
+        items = [(f"UAVs 0–{run.count - 1} (one colour each)", items[0][1])]
+    items += [
+        ("desired position p_i^d", {"color": "k", "marker": "o", "mfc": "none", "ls": "none"}),
+        (f"path over the last {_TRAIL:g} s", {"color": "k", "lw": 1.0, "alpha": 0.6}),
+        ("leader position / path", {"color": ps.LEADER_COLOR, "marker": "x", "ls": "--"}),
+    ]
+    if run.scenario.obstacles:
+        items.append(
+            ("obstacle (radius ρ)", {"facecolor": ps.OBSTACLE_FACE, "edgecolor": ps.OBSTACLE_EDGE})
+        )
+    return ps.proxy_handles(items)
+
+
+def plot_snapshots(run: Run, ax: Sequence[Axes] | None = None) -> list[Axes]:
+    """Formation snapshots (x–y, m, equal scale) before, within and after each obstacle region.
+
+    Paper Fig. 3. The panels are :func:`snapshot_times` — one row per obstacle region, or
+    start/middle/end without obstacles. Each shows the UAVs (filled), their desired positions
+    ``p_i^d`` (hollow), the leader (×), the obstacles at radius ρ, time and mode. Every panel
+    covers the same square, so distances compare across panels. ``ax``: one Axes per snapshot
+    (``len(snapshot_times(run))``). Returns the list of Axes drawn into.
+    """
+    snaps = snapshot_times(run)
+    regions = obstacle_regions(run)
+    form = run.scenario.formation
+    size = max(
+        np.ptp(np.array(o)[:, :2], axis=0).max() if len(o) > 1 else 0.0
+        for o in (form.v_shape, form.single_file)
+    )
+    half = size / 2 + run.scenario.control.d_obs + 10.0
+    if ax is None:
+        rows = sorted({s.region for s in snaps}, key=lambda r: -1 if r is None else r)
+        fig = Figure(figsize=(12.5, 4.3 * len(rows) + 1.3), layout="constrained")
+        grid = fig.subplots(len(rows), 3, squeeze=False)
+        axes = [grid[rows.index(s.region), _col(s.phase)] for s in snaps]
+        for (row, col), a in np.ndenumerate(grid):
+            if not any(a is b for b in axes):  # a phase the run never reached
+                r = rows[row]
+                name = f"{_PHASES[col]} region {r + 1}" if r is not None else ""
+                a.set_title(f"{name}\nnot reached in this run", fontsize="medium", color="#777777")
+                a.set_xticks([])
+                a.set_yticks([])
+                a.set_aspect("equal")
+        fig.legend(
+            handles=_snapshot_legend(run), loc="outside lower center", ncol=5, fontsize="small"
+        )
+        fig.suptitle(f"{run.scenario.name}: formation snapshots (equal scale, x–y plane)")
+    else:
+        axes = list(ax)
+        if len(axes) != len(snaps):
+            raise ValueError(f"`ax` must hold {len(snaps)} Axes for this run (got {len(axes)})")
+    for a, snap in zip(axes, snaps, strict=True):
+        if snap.region is None:
+            title = f"{snap.phase} of the run"
+        else:
+            lo, hi = regions[snap.region]
+            title = f"{snap.phase} region {snap.region + 1} ({lo:.0f}–{hi:.0f} m along route)"
+        _draw_snapshot(a, run, snap, half, title)
+    return axes
+
+
+def _col(phase: str) -> int:
+    return _PHASES.index(phase) if phase in _PHASES else ("start", "middle", "end").index(phase)
+
+
+# -- time series ------------------------------------------------------------------------------
+def plot_mode(run: Run, ax: Axes | None = None) -> Axes:
+    """Formation mode ``χ(k)`` vs time (s): 0 = V-shape, 1 = single file (paper Fig. 5).
+
+    Single-file windows are shaded and their start and end times written above them; the
+    reference windows of the scenario (e.g. the paper's), when declared, are drawn below.
+    """
+    ax = ps.new_axes(ax, (11.0, 3.8))
+    ps.shade_single_file(ax, run)
+    ax.step(
+        run.t, run.mode.astype(int), where="post", color=ps.MODE_LINE_COLOR, lw=1.8, label="mode χ"
+    )
+    windows = _mode_windows(run.t, run.mode)
+    level, prev_end, close = 0, -np.inf, 0.12 * float(run.t[-1] - run.t[0])
+    for a, b in windows:
+        # Stagger the labels of windows that start soon after the previous one ends.
+        level = 1 - level if a - prev_end < close else 0
+        y, prev_end = (1.12, 1.28)[level], b
+        ax.text((a + b) / 2, y, f"{a:.2f}–{b:.2f} s", ha="center", va="bottom", fontsize="small")
+    ref = run.scenario.reference
+    if ref is not None and ref.single_file_windows:
+        spans = [(a, b - a) for a, b in ref.single_file_windows]
+        ax.broken_barh(
+            spans, (-0.2, 0.08), facecolor="none", edgecolor="#555555", hatch="///",
+            label=f"single-file windows reported by {ref.source}",
+        )  # fmt: skip
+    ax.set_ylim(-0.3, 1.5)
+    ax.set_yticks([0, 1], ["0: V-shape", "1: single file"])
+    n = len(windows)
+    finish = f"{n} single-file window{'' if n == 1 else 's'}, {np.mean(run.mode):.1%} of the time"
+    ps.finish_time_axes(ax, run, "formation mode χ", f"Formation mode over time — {finish}")
+    return ax
+
+
+def _per_uav(run: Run, ax: Axes | None, values: Any, ylabel: str, title: str) -> Axes:
+    """Plot ``values`` ``(K+1, N)`` vs time, one line per UAV, single-file windows shaded."""
+    ax = ps.new_axes(ax, (11.0, 4.2))
+    ps.shade_single_file(ax, run)
+    colors = ps.uav_colors(run.count)
+    for i in ps.drawn_uavs(run.count):
+        ax.plot(run.t, values[:, i], color=colors[i], lw=1.2, label=ps.uav_label(i))
+    ps.finish_time_axes(ax, run, ylabel, title + ps.drawn_note(run.count))
+    return ax
+
+
+def plot_position_error(run: Run, ax: Axes | None = None) -> Axes:
+    """Position tracking error ``‖p_i − p_i^d‖`` (m) vs time (s), one line per UAV (Fig. 6)."""
+    err = position_errors(run)
+    title = f"Position tracking error of each UAV (max {err.max():.2f} m)"
+    return _per_uav(run, ax, err, "position error ‖p_i − p_i^d‖ (m)", title)
+
+
+def plot_velocity_error(run: Run, ax: Axes | None = None) -> Axes:
+    """Velocity tracking error ``‖v_i − v_l‖`` (m/s) vs time (s), one line per UAV (Fig. 7)."""
+    err = velocity_errors(run)
+    title = f"Velocity tracking error of each UAV (max {err.max():.2f} m/s)"
+    return _per_uav(run, ax, err, "velocity error ‖v_i − v_l‖ (m/s)", title)
+
+
+def plot_min_separation(run: Run, ax: Axes | None = None) -> Axes:
+    """Minimum inter-UAV distance ``min_{i<m} ‖p_i − p_m‖`` (m) vs time (s) (paper Fig. 8).
+
+    The red dashed line is ``d_col``, where inter-UAV repulsion starts; the minimum is marked.
+    """
+    ax = ps.new_axes(ax, (11.0, 4.2))
+    sep = separation_series(run)
+    d_col = run.scenario.control.d_col
+    ps.shade_single_file(ax, run)
+    if run.count < 2:
+        ax.text(0.5, 0.5, "a single UAV: no inter-UAV distance", transform=ax.transAxes,
+                ha="center", va="center")  # fmt: skip
+    else:
+        ax.plot(run.t, sep, color="#1d3557", lw=1.5, label="minimum inter-UAV distance")
+        ax.axhline(sep[0], color="#777777", ls=":", lw=1.0, label=f"initial {sep[0]:.3f} m")
+        ps.mark_minimum(ax, run.t, sep, "m")
+        ax.set_ylim(0.0, max(float(np.nanmax(sep)), d_col) * 1.12)
+    ax.axhline(d_col, color="#d62828", ls="--", lw=1.4, label=f"d_col = {d_col:g} m (repulsion)")
+    ps.finish_time_axes(ax, run, "minimum distance (m)", "Minimum distance between any two UAVs")
+    return ax
+
+
+def plot_speed(run: Run, ax: Axes | None = None) -> Axes:
+    """Speed ``‖v_i‖`` (m/s) of each UAV vs time (s), with the bounds ``v_min``, ``v_max``.
+
+    The leader's adaptive speed ``‖v_l‖`` is dashed, ``v_ref`` dotted.
+    """
+    speed = np.linalg.norm(run.velocity, axis=-1)
+    ctl = run.scenario.control
+    title = f"Speed of each UAV (range {speed.min():.2f}–{speed.max():.2f} m/s)"
+    ax = _per_uav(run, ax, speed, "speed ‖v_i‖ (m/s)", title)
+    v_l = np.linalg.norm(run.leader_velocity, axis=-1)
+    ax.plot(run.t, v_l, "--", color=ps.LEADER_COLOR, lw=1.2, label="leader speed ‖v_l‖")
+    for v, name in ((ctl.speed_min, "v_min"), (ctl.speed_max, "v_max")):
+        ax.axhline(v, color="k", ls="-.", lw=1.3, label=f"{name} = {v:g} m/s (bound)")
+    v_ref = run.scenario.leader.speed_ref
+    ax.axhline(v_ref, color="#777777", ls=":", lw=1.0, label=f"v_ref = {v_ref:g} m/s")
+    pad = 0.08 * (ctl.speed_max - ctl.speed_min) + 1.0
+    ax.set_ylim(min(ctl.speed_min, speed.min()) - pad, max(ctl.speed_max, speed.max()) + pad)
+    ps.outside_legend(ax)
+    return ax
+
+
+def plot_clearance(run: Run, ax: Axes | None = None) -> Axes:
+    """Distance from each UAV to the nearest obstacle surface, ``min_j d_ij`` (m), vs time (s).
+
+    Contact is clearance ≤ 0 (solid black line); obstacle repulsion acts below ``d_obs`` (dashed).
+    Curves are clipped at ``4 d_obs`` so the close passes stay readable.
+    """
+    ctl = run.scenario.control
+    if not run.scenario.obstacles:
+        ax = ps.new_axes(ax, (11.0, 4.2))
+        ax.text(0.5, 0.5, "no obstacles in this scenario: clearance is undefined",
+                transform=ax.transAxes, ha="center", va="center")  # fmt: skip
+        ax.set_ylim(0.0, 4 * ctl.d_obs)
+        ps.finish_time_axes(ax, run, "clearance (m)", "Obstacle clearance")
+        return ax
+    clear = clearance_series(run)
+    top = 4 * ctl.d_obs
+    title = "Distance from each UAV to the nearest obstacle surface"
+    ax = _per_uav(run, ax, clear, "clearance min_j d_ij (m)", title)
+    ax.axhline(0.0, color="k", lw=1.6, label="contact (clearance 0 m)")
+    ax.axhline(
+        ctl.d_obs, color="k", ls="--", lw=1.0, label=f"d_obs = {ctl.d_obs:g} m (repulsion starts)"
+    )
+    worst = clear.min(axis=1)
+    ps.mark_minimum(ax, run.t, worst, "m", above=True)
+    ax.set_ylim(min(-0.05 * top, float(worst.min()) - 1.0), top)
+    if float(clear.max()) > top:
+        ax.text(0.99, 0.97, f"clipped at {top:g} m", transform=ax.transAxes, ha="right",
+                va="top", fontsize="small", color="#555555")  # fmt: skip
+    ps.outside_legend(ax)
+    return ax
+
+
+#: File stem (SPEC §3) → figure function, in SPEC order.
+FIGURES: dict[str, Callable[..., Any]] = {
+    "trajectories_3d": plot_trajectories_3d,
+    "snapshots": plot_snapshots,
+    "trajectories_xy": plot_trajectories_xy,
+    "mode": plot_mode,
+    "position_error": plot_position_error,
+    "velocity_error": plot_velocity_error,
+    "min_separation": plot_min_separation,
+    "speed": plot_speed,
+    "clearance": plot_clearance,
+}
+
+
+def _figure(stem: str) -> Callable[..., Any]:
+    return plot_disturbances if stem == "disturbances" else FIGURES[stem]
+
+
+def save_figure(run: Run, stem: str, path: Path) -> Path:
+    """Draw figure ``stem`` (see :func:`uavform.figures.workers.figure_stems`) into ``path``
+    (PNG); returns ``path``."""
+    drawn = _figure(stem)(run)
+    first = drawn[0] if isinstance(drawn, list) else drawn
+    fig = first.figure
+    if not isinstance(fig, Figure):  # drawn into a SubFigure: save the whole figure
+        fig = fig.figure
+    # Constrained layout trims the 2-D figures; a 3-D box leaves margins only "tight" cuts.
+    tight = "tight" if stem == "trajectories_3d" else None
+    fig.savefig(path, dpi=ps.DPI, bbox_inches=tight, pad_inches=0.15)
+    fig.clear()  # no pyplot registry holds it: clearing frees the artists right away
+    return path
+
+
+def save_figures(
+    run: Run,
+    folder: Path,
+    progress: Callable[[int, int], None] | None = None,
+    *,
+    workers: int | None = None,
+) -> list[Path]:
+    """Write every figure of ``run`` (:func:`~uavform.figures.workers.figure_stems`) as
+    ``folder/<stem>.png`` (folder created).
+
+    ``workers`` processes draw them (default: up to 2 where ``fork`` exists, see
+    :class:`uavform.figures.workers.FigureWorkers`; 1 draws here). ``progress``, when given,
+    is called as ``progress(done, total)`` after each figure. Returns the written paths, in
+    :func:`~uavform.figures.workers.figure_stems` order. A figure that fails raises here.
+    """
+    from uavform.figures.workers import FigureWorkers
+
+    with FigureWorkers(workers) as pool:
+        return pool.draw(run, folder, progress)

@@ -1,0 +1,225 @@
+"""The :class:`Run` result: recorded arrays of one scenario, with save and load.
+
+Contract: arrays put time first and the UAV axis next, ``(K+1, N, 3)``; SI units. ``save``
+writes a complete run folder (SPEC §3) atomically; :func:`load_run` reads back exactly what
+was recorded (float64 through Parquet is lossless).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from numpy.typing import NDArray
+
+from uavform.config.scenario import Scenario, ScenarioError, load_scenario
+from uavform.disturbances.record import TRACE_COLUMNS, DisturbanceTrace
+
+__all__ = ["TRAJECTORY_COLUMNS", "Run", "RunFolderError", "load_run"]
+
+Array = NDArray[np.float64]
+
+#: The columns of ``trajectory.parquet``, in order (SPEC §3).
+TRAJECTORY_COLUMNS: tuple[str, ...] = (
+    "step", "t", "uav",
+    "x", "y", "z",
+    "vx", "vy", "vz",
+    "ux", "uy", "uz",
+    "ox", "oy", "oz",
+    "lx", "ly", "lz",
+    "lvx", "lvy", "lvz",
+    "mode", "e_c",
+)  # fmt: skip
+
+
+class RunFolderError(ValueError):
+    """A folder that is not a readable uavform run, or may not be written to."""
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """One simulated scenario, every sample recorded.
+
+    Attributes (``K+1`` samples, ``N`` UAVs, SI units):
+        scenario: the resolved :class:`~uavform.config.scenario.Scenario`.
+        t: sample times ``t_k = k Δt``, s, ``(K+1,)``.
+        position, velocity: ``p_i(k)`` m and ``v_i(k)`` m/s, ``(K+1, N, 3)``.
+        command: ``u_i(k)``, m/s², ``(K+1, N, 3)``.
+        offset: active offset ``o_i(k)`` in the world frame, m, ``(K+1, N, 3)``.
+        leader_position, leader_velocity: ``p_l(k)`` m, ``v_l(k)`` m/s, ``(K+1, 3)``.
+        mode: ``χ(k)``, True = single file, ``(K+1,)``.
+        centre_error: ``e_c(k)``, m, ``(K+1,)``.
+        step: the sample index ``k`` of each recorded sample, ``(K+1,)`` (fewer when the run
+            recorded every m-th sample only; derived from ``t`` when not given).
+        summary: the measures computed on the fly from every sample, when the engine made
+            them (``None``: :meth:`metrics` computes them from the recorded arrays).
+        disturbance: what the controllers saw and what acted on the UAVs, for a scenario with
+            ``[disturbances]`` (``None`` otherwise); written as extra Parquet columns.
+    """
+
+    scenario: Scenario
+    t: Array
+    position: Array
+    velocity: Array
+    command: Array
+    offset: Array
+    leader_position: Array
+    leader_velocity: Array
+    mode: NDArray[np.bool_]
+    centre_error: Array
+    step: NDArray[np.int64] = field(default=None)  # type: ignore[arg-type]
+    summary: dict[str, Any] | None = None
+    disturbance: DisturbanceTrace | None = None
+
+    def __post_init__(self) -> None:
+        if self.step is None:
+            k = np.rint(self.t / self.scenario.simulation.dt).astype(np.int64)
+            object.__setattr__(self, "step", k)
+
+    @property
+    def count(self) -> int:
+        """``N``, the number of follower UAVs."""
+        return int(self.position.shape[1])
+
+    @property
+    def desired_position(self) -> Array:
+        """``p_i^d(k) = p_l(k) + o_i(k)``, m, ``(K+1, N, 3)``."""
+        return self.leader_position[:, None, :] + self.offset
+
+    def metrics(self) -> dict[str, Any]:
+        """The measures of SPEC §3 (and more), as JSON-ready values; see
+        :mod:`uavform.results.metrics`."""
+        if self.summary is not None:
+            copy: dict[str, Any] = json.loads(json.dumps(self.summary))  # the caller may edit it
+            return copy
+        from uavform.results.metrics import compute_metrics
+
+        return compute_metrics(self)
+
+    def save(self, folder: str | Path, *, figures: bool = True, replay: bool = True) -> Path:
+        """Write the complete run folder (SPEC §3) atomically; returns its path.
+
+        ``figures`` and ``replay`` choose whether ``figures/`` and ``replay.html`` are written.
+
+        An existing uavform run at ``folder`` is replaced; any other existing non-empty folder
+        raises :class:`RunFolderError` and is left untouched.
+        """
+        from uavform.output.folder import write_run_folder
+
+        return write_run_folder(self, Path(folder), figures=figures, replay=replay)
+
+    def to_table(self) -> pa.Table:
+        """The trajectory as a long table, one row per sample and UAV (SPEC §3 columns)."""
+        n_t, n = self.position.shape[:2]
+
+        def rep(a: NDArray[Any]) -> NDArray[Any]:  # per-sample value → one per row
+            return np.repeat(a, n, axis=0)
+
+        cols: dict[str, Any] = {
+            "step": rep(self.step.astype(np.int64)),
+            "t": rep(self.t),
+            "uav": np.tile(np.arange(n, dtype=np.int64), n_t),
+        }
+        for names, arr in (
+            ("x y z", self.position),
+            ("vx vy vz", self.velocity),
+            ("ux uy uz", self.command),
+            ("ox oy oz", self.offset),
+        ):
+            flat = arr.reshape(-1, 3)
+            for i, name in enumerate(names.split()):
+                cols[name] = flat[:, i]
+        for names, arr in (
+            ("lx ly lz", self.leader_position),
+            ("lvx lvy lvz", self.leader_velocity),
+        ):
+            for i, name in enumerate(names.split()):
+                cols[name] = rep(arr[:, i])
+        cols["mode"] = rep(self.mode.astype(np.int8))
+        cols["e_c"] = rep(self.centre_error)
+        order = TRAJECTORY_COLUMNS
+        if self.disturbance is not None:  # issue 8: extra columns, only when present
+            cols.update(self.disturbance.columns())
+            order += TRACE_COLUMNS
+        return pa.table({name: cols[name] for name in order})
+
+    @classmethod
+    def from_table(
+        cls, table: pa.Table, scenario: Scenario, summary: dict[str, Any] | None = None
+    ) -> Run:
+        """Inverse of :meth:`to_table`. Raises :class:`RunFolderError` on a malformed table."""
+        missing = [c for c in TRAJECTORY_COLUMNS if c not in table.column_names]
+        if missing:
+            raise RunFolderError(f"trajectory.parquet lacks columns {missing}")
+        n = scenario.formation.count
+        rows = table.num_rows
+        if rows % n:
+            raise RunFolderError(f"trajectory.parquet has {rows} rows, not a multiple of N={n}")
+        n_t = rows // n
+        col = {c: table.column(c).to_numpy() for c in TRAJECTORY_COLUMNS}
+
+        def vec(names: str) -> Array:
+            return np.stack([col[c] for c in names.split()], axis=-1).reshape(n_t, n, 3)
+
+        def lead(names: str) -> Array:
+            return np.stack([col[c][::n] for c in names.split()], axis=-1)
+
+        return cls(
+            scenario=scenario,
+            step=np.ascontiguousarray(col["step"][::n], dtype=np.int64),
+            t=np.ascontiguousarray(col["t"][::n], dtype=np.float64),
+            position=vec("x y z"),
+            velocity=vec("vx vy vz"),
+            command=vec("ux uy uz"),
+            offset=vec("ox oy oz"),
+            leader_position=lead("lx ly lz"),
+            leader_velocity=lead("lvx lvy lvz"),
+            mode=col["mode"][::n].astype(bool),
+            centre_error=np.ascontiguousarray(col["e_c"][::n], dtype=np.float64),
+            summary=summary,
+            disturbance=_trace(table, n_t, n),
+        )
+
+
+def _trace(table: pa.Table, n_t: int, n: int) -> DisturbanceTrace | None:
+    """The disturbance columns of ``table`` when it has them (all or none)."""
+    present = [c for c in TRACE_COLUMNS if c in table.column_names]
+    if not present:
+        return None
+    if len(present) != len(TRACE_COLUMNS):
+        missing = sorted(set(TRACE_COLUMNS) - set(present))
+        raise RunFolderError(f"trajectory.parquet lacks disturbance columns {missing}")
+    col = {c: table.column(c).to_numpy() for c in TRACE_COLUMNS}
+    return DisturbanceTrace.from_columns(col, n_t, n)
+
+
+def load_run(folder: str | Path) -> Run:
+    """Read a run folder written by :meth:`Run.save`: the exact recorded arrays and scenario.
+
+    Raises :class:`RunFolderError` when ``folder`` is not a readable uavform run.
+    """
+    folder = Path(folder)
+    scen, traj = folder / "scenario.toml", folder / "trajectory.parquet"
+    if not (scen.is_file() and traj.is_file()):
+        raise RunFolderError(
+            f"{folder}: not a uavform run (needs scenario.toml and trajectory.parquet)"
+        )
+    try:
+        scenario = load_scenario(scen)
+    except ScenarioError as exc:
+        raise RunFolderError(str(exc)) from None
+    try:
+        table = pq.read_table(traj)
+    except (OSError, pa.ArrowException) as exc:
+        raise RunFolderError(f"{traj}: cannot read: {exc}") from None
+    metrics_file = folder / "metrics.json"
+    try:
+        summary = json.loads(metrics_file.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        summary = None  # metrics.json is derived: recompute it from the samples
+    return Run.from_table(table, scenario, summary)
