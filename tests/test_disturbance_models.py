@@ -13,13 +13,16 @@ import pytest
 import uavform
 from uavform import Run, Scenario, ScenarioError
 from uavform.config.batch import BatchParams
-from uavform.disturbances.disturbed import Disturbed
+from uavform.controllers.builtin import builtin_controller
 from uavform.disturbances.record import TRACE_COLUMNS
 from uavform.engine.loop import simulate
+from uavform.engine.model import ReferenceModel
 from uavform.figures.disturbances import plot_disturbances
 from uavform.model.geometry import min_pair_distance, offsets_to_world
 from uavform.results.report import render_report
 from uavform.results.run import TRAJECTORY_COLUMNS, load_run
+from uavform.vehicles.point_mass import LaggedPointMass
+from uavform.world.spheres import Spheres
 
 ONE: dict[str, Any] = {
     "formation.count": 1,
@@ -190,7 +193,11 @@ def test_the_others_are_pushed_away_from_a_held_uav_but_not_from_a_removed_one()
         P = BatchParams.from_scenarios([sc])
         p = P.start[:, None, :] + offsets_to_world(P.v_shape, P.d_f, P.d_r, P.d_u)
         v = np.broadcast_to(P.v_ref[:, None, None] * P.d_f[:, None, :], p.shape).copy()
-        s = Disturbed(P, 0).sample(0, p, v, P.start.copy(), P.v_shape)
+        model = ReferenceModel(
+            P, Spheres.from_params(P), builtin_controller(P), LaggedPointMass(), 0
+        )
+        model.reset([sc])
+        s = model.sample(0, p, v, P.start.copy()).sample
         assert np.all(s.command[0, 1] == 0.0)  # the failed UAV gets no command
         pushes[mode] = s.command[0, 0, 1]  # lateral (+y = away from UAV 1)
     k_col, d = 350.0, 5.0

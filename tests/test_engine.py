@@ -19,15 +19,20 @@ from hypothesis import strategies as st
 
 import uavform
 from uavform import Run, Scenario
-from uavform.config.batch import BatchParams
-from uavform.engine.loop import run_batch, runs_from_recording
-from uavform.model.forces import collision_term, obstacle_term, tracking_term
+from uavform.engine.loop import run_batch
+from uavform.engine.recording import runs_from_recording
+from uavform.model.forces import collision_term, exact_views, obstacle_term, tracking_term
 from uavform.model.formation import restricted_space, smooth_offsets, target_offsets
 from uavform.model.geometry import clip_speed, leader_frame, offsets_to_world
 from uavform.model.leader import centre_error, leader_speed
 from uavform.results.run import TRAJECTORY_COLUMNS
+from uavform.world.spheres import Spheres
 
-ARRAYS = [f.name for f in fields(Run) if f.name not in ("scenario", "summary", "disturbance")]
+ARRAYS = [
+    f.name
+    for f in fields(Run)
+    if f.name not in ("scenario", "summary", "disturbance", "diagnostics")
+]
 RTOL, ATOL = 1e-9, 1e-9
 
 
@@ -342,7 +347,7 @@ def test_paper_initial_separation(paper_run: Run) -> None:
 def test_a_batch_equals_its_members_run_alone() -> None:
     a = uavform.load_scenario("paper", {"simulation.duration": 8.0})
     b = uavform.load_scenario("narrow-passage", {"simulation.duration": 8.0, "control.kp": 3.0})
-    runs = runs_from_recording(run_batch(BatchParams.from_scenarios([a, b])), [a, b])
+    runs = runs_from_recording(run_batch([a, b], backend="numpy"), [a, b])
     for sc, batched in zip((a, b), runs, strict=True):
         alone = uavform.simulate(sc)
         for name in ARRAYS:
@@ -415,7 +420,8 @@ def test_whole_step_from_generated_states_is_bounded_and_finite(
     radii = np.array([[o[1] for o in obstacles]]).reshape(1, -1)
     one = np.ones(1)
     p_l = p[:, 0] + 3.0
-    chi = restricted_space(p_l, centers, radii, d_f, d_r, d_u, 75 * one, 40 * one)
+    world = Spheres(centers, radii, np.ones(radii.shape, bool))
+    chi = restricted_space(*world.detection(p_l, 0 * one, (d_f, d_r, d_u), 75 * one, 40 * one))
     o_v = np.zeros((1, n, 3))
     o_v[0, :, 1] = np.arange(n)
     o_l = np.zeros((1, n, 3))
@@ -424,10 +430,11 @@ def test_whole_step_from_generated_states_is_bounded_and_finite(
                          d_u)  # fmt: skip
     e_c = centre_error(p, p_l, o)
     v_l = leader_speed(e_c, 25 * one, one, 2 * one, 10 * one)[:, None] * d_f
+    seen, pairs = exact_views(p)
     u = (
         tracking_term(p, v, p_l[:, None] + o, v_l, kp * one, 6 * one)
-        + obstacle_term(p, centers, radii, k_rep * one, 25 * one, d_min * one, d_r)
-        + collision_term(p, k_rep * one, 8 * one, d_min * one, d_r)
+        + obstacle_term(*world.surface(p, 0 * one, d_r), k_rep * one, 25 * one, d_min * one)
+        + collision_term(p, seen, k_rep * one, 8 * one, d_min * one, d_r, pairs)
     )
     assert np.all(np.isfinite(u))
     v_min, v_max = bounds

@@ -15,11 +15,12 @@ from hypothesis import strategies as st
 
 from uavform.model.forces import (
     collision_term,
-    obstacle_clearance,
+    exact_views,
     obstacle_potential,
     obstacle_term,
     tracking_term,
 )
+from uavform.world.spheres import Spheres
 
 K_OBS, D_OBS, D_MIN = 2000.0, 25.0, 0.5
 K_COL, D_COL = 350.0, 8.0
@@ -33,7 +34,7 @@ def a(x: float) -> np.ndarray:
 
 def obs_term(p, centers, radii, k=K_OBS, d_obs=D_OBS, d_min=D_MIN, d_r=LEFT_X, mask=None):
     """One batch member: ``p`` (N, 3), ``centers`` (M, 3), ``radii`` (M,) → (N, 3)."""
-    out = obstacle_term(
+    out = sphere_term(
         np.asarray(p, float)[None],
         np.asarray(centers, float).reshape(1, -1, 3),
         np.asarray(radii, float).reshape(1, -1),
@@ -46,10 +47,17 @@ def obs_term(p, centers, radii, k=K_OBS, d_obs=D_OBS, d_min=D_MIN, d_r=LEFT_X, m
     return out[0]
 
 
+def sphere_term(p, centers, radii, k, d_obs, d_min, d_r, mask=None):
+    """The obstacle term of spheres, batch first: the world's geometry into eqs. 9–10."""
+    world = Spheres(centers, radii, np.ones(radii.shape, bool) if mask is None else mask)
+    distance, normal = world.surface(p, np.zeros(len(p)), d_r)
+    return obstacle_term(distance, normal, k, d_obs, d_min, mask)
+
+
 def col_term(p, k=K_COL, d_col=D_COL, d_min=D_MIN, d_r=LEFT_X):
-    out = collision_term(
-        np.asarray(p, float)[None], a(k), a(d_col), a(d_min), np.asarray(d_r, float)[None]
-    )
+    pos = np.asarray(p, float)[None]
+    seen, pairs = exact_views(pos)
+    out = collision_term(pos, seen, a(k), a(d_col), a(d_min), np.asarray(d_r, float)[None], pairs)
     return out[0]
 
 
@@ -119,7 +127,10 @@ def test_obstacle_term_is_minus_gradient_of_potential(
     scale = k / d_min**3
     np.testing.assert_allclose(got, f_fd, rtol=1e-5, atol=1e-8 * scale)
     # and the library's own potential is the same function
-    lib_u = obstacle_potential(p[None, None], centers_a[None], radii_a[None], a(k), a(d_obs))
+    distance = Spheres(centers_a[None], radii_a[None], np.ones((1, len(radii_a)), bool)).distances(
+        p[None, None]
+    )
+    lib_u = obstacle_potential(distance, a(k), a(d_obs))
     assert float(lib_u[0, 0]) == pytest.approx(potential(p), rel=1e-12)
 
 
@@ -179,7 +190,7 @@ def test_obstacle_terms_add_over_obstacles_and_mask_switches_off() -> None:
 def test_obstacle_term_reads_gains_per_batch_member() -> None:
     p = np.array([[[15.0, 0.0, 0.0]], [[15.0, 0.0, 0.0]]])
     centers, radii = np.zeros((2, 1, 3)), np.full((2, 1), 5.0)
-    got = obstacle_term(
+    got = sphere_term(
         p,
         centers,
         radii,
@@ -194,7 +205,7 @@ def test_obstacle_term_reads_gains_per_batch_member() -> None:
 def test_obstacle_clearance_by_hand() -> None:
     p = np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 0.0]])
     c = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0]])
-    got = obstacle_clearance(p, c, np.array([1.0, 2.0]))
+    got = Spheres(c, np.array([1.0, 2.0]), np.ones(2, bool)).distances(p)
     np.testing.assert_allclose(got, [[-1.0, 1.0], [4.0, 2.0]], rtol=1e-15)
 
 

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 import uavform
 from uavform.model.formation import restricted_space, smooth_offsets, target_offsets
 from uavform.model.geometry import leader_frame, offsets_to_world
+from uavform.world.spheres import Spheres
 
 R_DET, W_DET = 75.0, 40.0
 LEADER = (10.0, -20.0, 20.0)
@@ -19,6 +20,14 @@ LEADER = (10.0, -20.0, 20.0)
 #: Headings for which (s, q, h) → world → (s, q, h) is exact in floating point.
 AXIS_HEADINGS = {"east": (1.0, 0.0, 0.0), "north": (0.0, 1.0, 0.0), "west": (-1.0, 0.0, 0.0)}
 ROTATED = {"rot30": (math.cos(math.pi / 6), math.sin(math.pi / 6), 0.0)}
+
+
+def sphere_flag(leader, centers, radii, d_f, d_r, d_u, det_range, det_lateral):
+    """χ of eqs. 4–5 for spheres: the sphere world's detection window into the flag."""
+    world = Spheres(centers, radii, np.ones(radii.shape, bool))
+    valid, side = world.detection(leader, np.zeros(len(leader)), (d_f, d_r, d_u), det_range,
+                                  det_lateral)  # fmt: skip
+    return restricted_space(valid, side)
 
 
 def _flag(
@@ -35,7 +44,7 @@ def _flag(
     centres = [np.array(leader) + s * f + q * r + h * u for s, q, h, _ in obstacles]
     centers = np.array(centres).reshape(1, len(obstacles), 3)
     radii = np.array([[rho for *_, rho in obstacles]]).reshape(1, len(obstacles))
-    out = restricted_space(
+    out = sphere_flag(
         np.array([leader]),
         centers,
         radii,
@@ -109,7 +118,7 @@ def test_padding_slots_with_zero_radius_are_never_valid() -> None:
     centers = np.array([[[50.0, 30.0, 20.0], [50.0, -1.0, 20.0], [0.0, 0.0, 0.0]]])
     radii = np.array([[10.0, 0.0, 0.0]])
     d = leader_frame(np.array([[1.0, 0.0, 0.0]]))
-    out = restricted_space(
+    out = sphere_flag(
         np.array([[0.0, 0.0, 20.0]]), centers, radii, *d, np.array([75.0]), np.array([40.0])
     )
     assert not out[0]
@@ -168,7 +177,7 @@ def test_restricted_space_matches_reference_over_a_padded_batch(members: list) -
         )
     det_range = np.array([m[2] for m in members])
     det_lateral = np.array([m[3] for m in members])
-    got = restricted_space(leader, centers, radii, d_f, d_r, d_u, det_range, det_lateral)
+    got = sphere_flag(leader, centers, radii, d_f, d_r, d_u, det_range, det_lateral)
     assert got.tolist() == expected
 
 

@@ -252,9 +252,9 @@ def test_no_stall_in_slot_or_without_repulsion() -> None:
 
 
 def test_large_formations_measure_separation_and_clearance_as_small_ones() -> None:
-    from uavform.model.forces import obstacle_clearance
     from uavform.model.geometry import min_pair_distance
     from uavform.results.metrics import LARGE_FORMATION
+    from uavform.world.spheres import Spheres
 
     n = LARGE_FORMATION + 44
     rng = np.random.default_rng(5)
@@ -271,5 +271,5 @@ def test_large_formations_measure_separation_and_clearance_as_small_ones() -> No
     np.testing.assert_array_equal(separation_series(run), min_pair_distance(pos))
     assert separation_series(run)[2] == pytest.approx(0.3)
     centers = np.array([[10.0, 0.0, 0.0], [-50.0, 40.0, 0.0]])
-    direct = obstacle_clearance(pos, centers, np.array([5.0, 9.0])).min(axis=-1)
+    direct = Spheres(centers, np.array([5.0, 9.0]), np.ones(2, bool)).distances(pos).min(axis=-1)
     np.testing.assert_array_equal(clearance_series(run), direct)

@@ -17,11 +17,11 @@ import pytest
 
 from uavform import load_run, load_scenario, simulate
 from uavform.cli.main import main
-from uavform.model.forces import obstacle_clearance
 from uavform.replay import ReplayLimits, frame_indices, render_replay, replay_data, uav_subset
 from uavform.replay.data import clearance_at, separation_at
 from uavform.replay.page import json_for_html
 from uavform.results.metrics import mode_windows, separation_series
+from uavform.world.spheres import Spheres
 
 SHORT = ["--set", "simulation.duration=2.0"]
 
@@ -96,7 +96,7 @@ def test_clearance_matches_the_direct_distances_in_a_forest() -> None:
     p = rng.uniform([0, -700, 0], [1400, 700, 40], size=(7, 300, 3))
     centers = np.array([o.center for o in sc.obstacles])
     radii = np.array([o.radius for o in sc.obstacles])
-    direct = obstacle_clearance(p, centers, radii).min(axis=(1, 2))
+    direct = Spheres(centers, radii, np.ones(len(radii), bool)).distances(p).min(axis=(1, 2))
     assert np.allclose(clearance_at(p, sc), direct, atol=1e-6)
 
 

@@ -28,7 +28,7 @@ from uavform.engine import step_numpy
 from uavform.engine.numba import step as step_numba
 from uavform.model.forces import (
     collision_term,
-    obstacle_clearance,
+    exact_views,
     obstacle_term,
     tracking_term,
 )
@@ -36,6 +36,7 @@ from uavform.model.formation import restricted_space, smooth_offsets, target_off
 from uavform.model.geometry import leader_frame, min_pair_distance, offsets_to_world
 from uavform.model.leader import centre_error, leader_speed
 from uavform.results.run import Run
+from uavform.world.spheres import Spheres
 
 RTOL = 1e-12
 KERNEL_MODULES = (
@@ -47,7 +48,11 @@ KERNEL_MODULES = (
     "uavform.engine.numba.loop",
 )
 SAMPLE_FIELDS = [f.name for f in fields(step_numpy.Sample)]
-RUN_ARRAYS = [f.name for f in fields(Run) if f.name not in ("scenario", "summary", "disturbance")]
+RUN_ARRAYS = [
+    f.name
+    for f in fields(Run)
+    if f.name not in ("scenario", "summary", "disturbance", "diagnostics")
+]
 
 
 def assert_same(a: np.ndarray, b: np.ndarray, what: str) -> None:
@@ -329,12 +334,14 @@ def test_sparse_20000_uav_scene_runs_on_the_grid() -> None:
     nearest, _ = cKDTree(p[0]).query(p[0], k=2)  # rounds its own way: within 1e-15
     assert_same(s.min_separation, nearest[:, 1].min(keepdims=True), "min separation")
     # clearance: numpy's own formula in blocks
+    world = Spheres.from_params(P)
     for lo in range(0, n, 2000):
-        ref = obstacle_clearance(p[:, lo : lo + 2000], P.centers, P.radii).min(axis=-1)
+        ref = world.distances(p[:, lo : lo + 2000]).min(axis=-1)
         assert_same(s.clearance[:, lo : lo + 2000], ref, "clearance")
     # commands of a subset: numpy on each UAV's neighbourhood, kept in index order
-    chi = restricted_space(p_l, P.centers, P.radii, P.d_f, P.d_r, P.d_u, P.det_range,
-                           P.det_lateral)  # fmt: skip
+    t0 = np.zeros(1)
+    chi = restricted_space(*world.detection(p_l, t0, (P.d_f, P.d_r, P.d_u), P.det_range,
+                                            P.det_lateral))  # fmt: skip
     o_leader = smooth_offsets(o_prev, target_offsets(chi, P.v_shape, P.single_file), P.smoothing)
     o = offsets_to_world(o_leader, P.d_f, P.d_r, P.d_u)
     e_c = centre_error(p, p_l, o, P.uav_mask)
@@ -346,8 +353,11 @@ def test_sparse_20000_uav_scene_runs_on_the_grid() -> None:
     track = tracking_term(p, v, p_l[:, None] + o, v_l, P.kp, P.kv)
     for i in rng.choice(n, 60, replace=False):
         near = np.flatnonzero(np.linalg.norm(p[0] - p[0, i], axis=-1) < 3 * float(P.d_col[0]))
-        col = collision_term(p[:, near], P.k_col, P.d_col, P.d_min, P.d_r)[0, near == i][0]
-        obs = obstacle_term(p[:, [i]], P.centers, P.radii, P.k_obs, P.d_obs, P.d_min, P.d_r)
+        sub = p[:, near]
+        col = collision_term(sub, *exact_views(sub)[:1], P.k_col, P.d_col, P.d_min, P.d_r,
+                             exact_views(sub)[1])[0, near == i][0]  # fmt: skip
+        distance, normal = world.surface(p[:, [i]], t0, P.d_r)
+        obs = obstacle_term(distance, normal, P.k_obs, P.d_obs, P.d_min, P.mask)
         assert_same(s.command[0, i], (track[0, i] + obs[0, 0]) + col, f"command of UAV {i}")
 
 
@@ -393,9 +403,9 @@ def test_auto_backend_is_numba_for_small_and_large_batches() -> None:
 
     sc = uavform.load_scenario("paper")
     for batch in (1, 20):
-        assert engine._backend("auto", BatchParams.from_scenarios([sc] * batch)) is step_numba
+        assert engine._compiled("auto", BatchParams.from_scenarios([sc] * batch), False)
     swarmish = uavform.load_scenario("paper", {"formation.count": 40})
-    assert engine._backend("auto", BatchParams.from_scenarios([swarmish])) is step_numba
+    assert engine._compiled("auto", BatchParams.from_scenarios([swarmish]), False)
 
 
 def test_import_raises_importerror_without_numba(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -16,8 +16,8 @@ from uavform.config.scenario import ScenarioError, dump_scenario, load_scenario
 from uavform.controllers.cbf import barrier_rows
 from uavform.controllers.formation_aware import FormationAwareFlag
 from uavform.engine import loop as engine
-from uavform.engine import step_numpy
 from uavform.model.escape import escape_term, limit_accel
+from uavform.world.spheres import Spheres
 
 ARRAYS = ("position", "velocity", "command", "offset", "leader_position", "mode", "centre_error")
 
@@ -43,13 +43,13 @@ def test_variants_always_take_the_numpy_path(backend: str) -> None:
     sc = load_scenario("paper", {"controller.escape_gain": 0.5})
     params = BatchParams.from_scenarios([sc] * 40)  # 200 agents: auto would pick numba
     assert not params.controller_plain
-    assert engine._backend(backend, params) is step_numpy
+    assert engine._compiled(backend, params, False) is False
 
 
 def test_unknown_backend_is_still_refused_with_variants() -> None:
     params = BatchParams.from_scenarios([load_scenario("paper", {"controller.accel_max": 5.0})])
     with pytest.raises(ValueError, match="backend"):
-        engine._backend("gpu", params)
+        engine._compiled("gpu", params, False)
 
 
 # -- the scenario section ---------------------------------------------------------------------
@@ -135,13 +135,16 @@ def test_formation_aware_flag_ignores_a_chattering_leader_flag() -> None:
          "formation.count": 1},
     )  # fmt: skip
     P = BatchParams.from_scenarios([sc])
-    flag = FormationAwareFlag(P)
+    world = Spheres.from_params(P)
+    flag = FormationAwareFlag(P, world)
     leader = np.array([[100.0, 0.0, 20.0]])  # both spheres valid ahead of it
+    t = np.zeros(1)
+    valid, _ = world.detection(leader, t, (P.d_f, P.d_r, P.d_u), P.det_range, P.det_lateral)
     inside = np.array([[[120.0, 0.0, 20.0]]])
     passed = np.array([[[147.7 + 49.64 + 5.0 + 0.1, 0.0, 20.0]]])
-    out = [bool(flag.update(inside, leader, np.array([k % 2 == 0]))[0]) for k in range(10)]
+    out = [bool(flag.update(inside, t, valid, np.array([k % 2 == 0]))[0]) for k in range(10)]
     assert out == [True] * 10
-    after = [bool(flag.update(passed, leader, np.array([False]))[0]) for _ in range(8)]
+    after = [bool(flag.update(passed, t, valid, np.array([False]))[0]) for _ in range(8)]
     assert after == [True] * 5 + [False] * 3  # on for 0.05 s = 5 samples of 0.01 s, then off
 
 

@@ -19,6 +19,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from uavform.cli.compare import compare
+from uavform.cli.options import controller_option, parse_controllers
 from uavform.cli.sweep import sweep, sweep_report
 from uavform.config.scenario import (
     Scenario,
@@ -28,6 +29,7 @@ from uavform.config.scenario import (
     load_scenario,
     parse_override,
 )
+from uavform.controllers.loader import ControllerLoadError
 from uavform.engine.loop import simulate
 from uavform.figures.workers import FigureWorkers
 from uavform.output.folder import (
@@ -167,9 +169,10 @@ def app() -> None:
     default="auto",
     show_default=True,
     help="Compute engine: numpy (the reference) or numba (compiled, the same numbers to 1e-12). "
-    "auto: numba when it is installed. Scenarios with [controller] variants or [disturbances] "
-    "run on numpy whatever is chosen (only it implements them).",
+    "auto: numba when it is installed. Scenarios with [controller] variants or [disturbances], "
+    "and --controller, run on numpy whatever is chosen (only it implements them).",
 )
+@controller_option()
 def run(
     scenario: str,
     out: Path | None,
@@ -179,10 +182,12 @@ def run(
     record_every: int,
     metrics_only: bool,
     backend: str,
+    controller: str | None,
 ) -> None:
     """Simulate SCENARIO (a built-in name or a TOML path; default: paper) and write its run
     folder: scenario.toml, trajectory.parquet, metrics.json, report.md, figures/, replay.html."""
     sc = _load(scenario, sets)
+    spec = None if controller is None else parse_controllers([controller])[0]
     folder = out if out is not None else Path("runs") / sc.name
     try:
         check_output_folder(folder)
@@ -195,6 +200,7 @@ def run(
             result = simulate(
                 sc,
                 progress=bar,
+                controller=None if spec is None else spec.make(),
                 record_every=record_every,
                 metrics_only=metrics_only,
                 backend=backend,  # type: ignore[arg-type]
@@ -377,6 +383,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (_InputError, ScenarioError) as exc:
         for line in exc.lines:
             print(line, file=sys.stderr)
+        return 2
+    except ControllerLoadError as exc:
+        print(exc, file=sys.stderr)
         return 2
     except click.exceptions.UsageError as exc:
         print(f"error: {exc.format_message()}", file=sys.stderr)

@@ -19,31 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
-from uavform.model.formation import detection_window
+from uavform.world.contract import World
 
-__all__ = ["FormationAwareFlag", "formation_inside"]
+__all__ = ["FormationAwareFlag"]
 
 Array = NDArray[np.float64]
-
-
-def formation_inside(
-    positions: Array,
-    centers: Array,
-    radii: Array,
-    flagged: NDArray[np.bool_],
-    d_f: Array,
-    margin: Array,
-    uav_mask: NDArray[np.bool_],
-) -> NDArray[np.bool_]:
-    """Whether any real UAV has not yet passed a flagged obstacle's far side plus ``margin``.
-
-    ``positions`` m ``(B, N, 3)``; ``centers`` m ``(B, M, 3)``; ``radii`` m ``(B, M)``;
-    ``flagged`` ``(B, M)``; ``d_f`` ``(B, 3)``; ``margin`` m ``(B,)``; ``uav_mask`` ``(B, N)``.
-    Returns ``(B,)`` bool.
-    """
-    along = np.einsum("bnmi,bi->bnm", positions[:, :, None, :] - centers[:, None, :, :], d_f)
-    behind = along <= (radii + margin[:, None])[:, None, :]
-    return np.asarray((behind & flagged[:, None, :] & uav_mask[:, :, None]).any(axis=(1, 2)))
 
 
 class FormationAwareFlag:
@@ -54,10 +34,10 @@ class FormationAwareFlag:
     condition began to hold (``-1``: it does not hold); ``k`` the next sample's index.
     """
 
-    def __init__(self, params: BatchParams) -> None:
+    def __init__(self, params: BatchParams, world: World) -> None:
         assert params.variant is not None
-        b, m = params.radii.shape
-        self.params = params
+        b, m = world.mask.shape
+        self.params, self.world = params, world
         self.enabled = params.variant.formation_aware
         self.flagged = np.zeros((b, m), dtype=bool)
         self.on = np.zeros(b, dtype=bool)
@@ -65,24 +45,20 @@ class FormationAwareFlag:
         self.k = 0  # the sample the next update is for
 
     def update(
-        self, positions: Array, leader_pos: Array, leader_flag: NDArray[np.bool_]
+        self, positions: Array, t: Array, valid: NDArray[np.bool_], leader_flag: NDArray[np.bool_]
     ) -> NDArray[np.bool_]:
         """The flag at the next sample ``k`` (called once per sample, ``k = 0, 1, …``).
 
-        ``positions`` m ``(B, N, 3)``, ``leader_pos`` m ``(B, 3)``, ``leader_flag`` (SPEC χ)
-        ``(B,)``. Returns ``(B,)`` bool.
+        ``positions`` m ``(B, N, 3)``; ``t`` s ``(B,)``; ``valid`` ``(B, M)``: the obstacles
+        valid in the leader's window (eq. 4); ``leader_flag`` (SPEC χ) ``(B,)``. Returns
+        ``(B,)`` bool.
         """
         P = self.params
         k, self.k = self.k, self.k + 1
         assert P.variant is not None
-        valid, _ = detection_window(
-            leader_pos, P.centers, P.radii, P.d_f, P.d_r, P.d_u, P.det_range, P.det_lateral
-        )
-        self.flagged |= valid & P.mask & leader_flag[:, None]
-        inside = formation_inside(
-            positions, P.centers, P.radii, self.flagged, P.d_f, P.variant.release_margin,
-            P.uav_mask,
-        )  # fmt: skip
+        self.flagged |= valid & self.world.mask & leader_flag[:, None]
+        behind = self.world.behind(positions, t, P.d_f, P.variant.release_margin)
+        inside = (behind & self.flagged[:, None, :] & P.uav_mask[:, :, None]).any(axis=(1, 2))
         holding = self.on & ~leader_flag & ~inside
         self.release_step = np.where(
             holding, np.where(self.release_step < 0, k, self.release_step), -1

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 __all__ = [
     "MAX_REPULSION",
     "collision_term",
-    "obstacle_clearance",
+    "exact_views",
     "obstacle_potential",
     "obstacle_term",
     "tracking_term",
@@ -42,47 +42,32 @@ def tracking_term(
     """``F_track = K_p (p_i^d − p_i) + K_v (v_l − v_i)`` (eq. 8).
 
     ``positions, desired``: m, ``(B, N, 3)``; ``velocities``: m/s, ``(B, N, 3)``;
-    ``leader_vel``: m/s, ``(B, 3)``; ``kp`` 1/s², ``kv`` 1/s: ``(B,)``. Returns m/s², ``(B, N, 3)``.
+    ``leader_vel``: m/s, ``(B, 3)``, or ``(B, N, 3)`` when each UAV holds its own view of the
+    leader; ``kp`` 1/s², ``kv`` 1/s: ``(B,)``. Returns m/s², ``(B, N, 3)``.
     """
-    return kp[:, None, None] * (desired - positions) + kv[:, None, None] * (
-        leader_vel[:, None, :] - velocities
-    )
-
-
-def _surface_geometry(
-    positions: Array, centers: Array, radii: Array, d_r: Array
-) -> tuple[Array, Array]:
-    """Surface distances ``d_ij`` ``(B, N, M)`` m and outward unit normals ``(B, N, M, 3)``."""
-    diff = positions[:, :, None, :] - centers[:, None, :, :]
-    dist = np.sqrt(np.einsum("bnmi,bnmi->bnm", diff, diff))
-    at_centre = dist == 0.0
-    normal = diff / np.where(at_centre, 1.0, dist)[..., None]
-    normal = np.where(at_centre[..., None], d_r[:, None, None, :], normal)
-    return dist - radii[:, None, :], normal
+    lead = leader_vel[:, None, :] if leader_vel.ndim == 2 else leader_vel
+    return kp[:, None, None] * (desired - positions) + kv[:, None, None] * (lead - velocities)
 
 
 def obstacle_term(
-    positions: Array,
-    centers: Array,
-    radii: Array,
+    distance: Array,
+    normal: Array,
     k_obs: Array,
     d_obs: Array,
     d_min: Array,
-    d_r: Array,
     mask: NDArray[np.bool_] | None = None,
 ) -> Array:
-    """Regularised APF obstacle repulsion (eqs. 9–10, 13).
+    """Regularised APF obstacle repulsion (eqs. 9–10, 13) from the world's surface geometry.
 
     Each obstacle with ``d_ij < d_obs`` adds ``K_obs (1/d_reg − 1/d_obs) / d_reg² · n_ij`` with
-    ``d_reg = max(d_ij, d_min)``. ``positions`` m ``(B, N, 3)``; ``centers`` m ``(B, M, 3)``;
-    ``radii`` m ``(B, M)``; ``k_obs`` m⁴/s², ``d_obs`` m, ``d_min`` m: ``(B,)``; ``d_r``
-    ``(B, 3)``; ``mask`` ``(B, M)`` marks real obstacles (``None``: all). Returns m/s²,
-    ``(B, N, 3)``.
+    ``d_reg = max(d_ij, d_min)``. ``distance`` ``d_ij`` m ``(B, N, M)`` and ``normal``
+    ``n_ij`` ``(B, N, M, 3)`` as :meth:`uavform.world.contract.World.surface` gives them;
+    ``k_obs`` m⁴/s², ``d_obs`` m, ``d_min`` m: ``(B,)``; ``mask`` ``(B, M)`` marks real
+    obstacles (``None``: all). Returns m/s², ``(B, N, 3)``.
     """
-    d, normal = _surface_geometry(positions, centers, radii, d_r)
-    d_reg = np.maximum(d, d_min[:, None, None])
+    d_reg = np.maximum(distance, d_min[:, None, None])
     mag = _repulsion(k_obs[:, None, None], d_reg, d_obs[:, None, None])
-    active = d < d_obs[:, None, None]
+    active = distance < d_obs[:, None, None]
     if mask is not None:
         active &= mask[:, None, :]
     mag = np.where(active, mag, 0.0)
@@ -90,43 +75,56 @@ def obstacle_term(
 
 
 def obstacle_potential(
-    positions: Array, centers: Array, radii: Array, k_obs: Array, d_obs: Array
+    distance: Array, k_obs: Array, d_obs: Array, mask: NDArray[np.bool_] | None = None
 ) -> Array:
     """Obstacle potential ``U = Σ_j K_obs/2 (1/d_ij − 1/d_obs)²`` over ``d_ij < d_obs``, m²/s².
 
-    Defined where every ``d_ij > 0``; ``obstacle_term`` is ``−∇U`` wherever ``d_ij ≥ d_min``.
-    Shapes as in :func:`obstacle_term`. Returns ``(B, N)``.
+    Defined where every ``d_ij > 0``; :func:`obstacle_term` is ``−∇U`` wherever
+    ``d_ij ≥ d_min`` (for a sphere, whose ``∇d_ij`` is ``n_ij``). ``distance`` m
+    ``(B, N, M)``; ``k_obs`` m⁴/s², ``d_obs`` m ``(B,)``; ``mask`` ``(B, M)``. Returns
+    ``(B, N)``.
     """
-    diff = positions[:, :, None, :] - centers[:, None, :, :]
-    d = np.linalg.norm(diff, axis=-1) - radii[:, None, :]
-    inv = np.where(d < d_obs[:, None, None], 1.0 / d - 1.0 / d_obs[:, None, None], 0.0)
+    near = distance < d_obs[:, None, None]
+    if mask is not None:
+        near &= mask[:, None, :]
+    inv = np.where(near, 1.0 / distance - 1.0 / d_obs[:, None, None], 0.0)
     return np.asarray(0.5 * k_obs[:, None] * np.sum(inv**2, axis=-1))
 
 
-def obstacle_clearance(positions: Array, centers: Array, radii: Array) -> Array:
-    """Surface distances ``d_ij = ‖p_i − c_j‖ − ρ_j``, m. Shapes ``(…, N, 3)``, ``(…, M, 3)``,
-    ``(…, M)`` → ``(…, N, M)``."""
-    diff = positions[..., :, None, :] - centers[..., None, :, :]
-    return np.asarray(np.linalg.norm(diff, axis=-1) - radii[..., None, :])
+def exact_views(
+    positions: Array, uav_mask: NDArray[np.bool_] | None = None
+) -> tuple[Array, NDArray[np.bool_]]:
+    """Every UAV's exact view of the others: ``seen`` ``(B, N, N, 3)`` m (a read-only
+    broadcast of ``positions`` ``(B, N, 3)``, no copy) and the pairs that count ``(B, N, N)``
+    (both UAVs real; ``uav_mask`` ``(B, N)``, ``None``: all)."""
+    b, n = positions.shape[:2]
+    seen = np.broadcast_to(positions[:, None, :, :], (b, n, n, 3))
+    if uav_mask is None:
+        return seen, np.ones((b, n, n), dtype=bool)
+    return seen, np.asarray(uav_mask[:, :, None] & uav_mask[:, None, :])
 
 
 def collision_term(
-    positions: Array,
+    own: Array,
+    seen: Array,
     k_col: Array,
     d_col: Array,
     d_min: Array,
     d_r: Array,
-    uav_mask: NDArray[np.bool_] | None = None,
+    pair_mask: NDArray[np.bool_],
 ) -> Array:
-    """Inter-UAV repulsion (eqs. 11–12).
+    """Inter-UAV repulsion (eqs. 11–12), each UAV pushed from where it sees the others.
 
-    Each other UAV ``m`` with ``d_im < d_col`` adds ``K_col (1/d_im − 1/d_col) / d_im² · n_im``.
-    ``positions`` m ``(B, N, 3)``; ``k_col`` m⁴/s², ``d_col`` m, ``d_min`` m: ``(B,)``;
-    ``d_r`` ``(B, 3)``; ``uav_mask`` ``(B, N)`` marks real UAVs (``None``: all). Returns m/s²,
-    ``(B, N, 3)``. Equal and opposite pairwise, so the forces sum to zero over the group.
+    ``own`` ``(B, N, 3)`` m: each UAV's own position; ``seen`` ``(B, N, N, 3)`` m:
+    ``[b, i, m]`` where UAV ``i`` holds UAV ``m`` to be (:func:`exact_views` when exact);
+    ``k_col`` m⁴/s², ``d_col`` m, ``d_min`` m: ``(B,)``; ``d_r`` ``(B, 3)``; ``pair_mask``
+    ``(B, N, N)`` marks the pairs (observer, source) that count. Each counted ``m ≠ i`` with
+    ``d_im < d_col`` adds ``K_col (1/d_im − 1/d_col) / d_im² · n_im``; coincident UAVs are
+    pushed along ``±d_r`` with ``d_im = d_min`` (SPEC). Returns m/s², ``(B, N, 3)``; with
+    exact views the forces are equal and opposite pairwise and sum to zero.
     """
-    n = positions.shape[1]
-    diff = positions[:, :, None, :] - positions[:, None, :, :]
+    n = own.shape[1]
+    diff = own[:, :, None, :] - seen
     dist = np.sqrt(np.einsum("bnmi,bnmi->bnm", diff, diff))
     off_diag = ~np.eye(n, dtype=bool)
     coincident = (dist == 0.0) & off_diag
@@ -136,8 +134,6 @@ def collision_term(
     d_eff = np.where(coincident, d_min[:, None, None], dist)
     d_safe = np.where(d_eff == 0.0, 1.0, d_eff)
     mag = _repulsion(k_col[:, None, None], d_safe, d_col[:, None, None])
-    active = (dist < d_col[:, None, None]) & off_diag
-    if uav_mask is not None:
-        active &= uav_mask[:, :, None] & uav_mask[:, None, :]
+    active = (dist < d_col[:, None, None]) & off_diag & pair_mask
     mag = np.where(active, mag, 0.0)
     return np.asarray(np.einsum("bnm,bnmi->bni", mag, normal))

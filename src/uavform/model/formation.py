@@ -12,7 +12,6 @@ from numpy.typing import NDArray
 
 __all__ = [
     "block_offsets",
-    "detection_window",
     "restricted_space",
     "smooth_offsets",
     "target_offsets",
@@ -22,58 +21,17 @@ __all__ = [
 Array = NDArray[np.float64]
 
 
-def restricted_space(
-    leader_pos: Array,
-    centers: Array,
-    radii: Array,
-    d_f: Array,
-    d_r: Array,
-    d_u: Array,
-    det_range: Array,
-    det_lateral: Array,
-) -> NDArray[np.bool_]:
-    """The restricted-space flag ``χ(k) = b_L ∧ b_R`` (eqs. 4–5).
+def restricted_space(valid: NDArray[np.bool_], side: Array) -> NDArray[np.bool_]:
+    """The restricted-space flag ``χ(k) = b_L ∧ b_R`` (eq. 5).
 
-    An obstacle is *valid* when ``0 < s_j ≤ R_det``, ``|q_j| − ρ_j ≤ W_det`` and
-    ``|h_j| < ρ_j``, with ``(s_j, q_j, h_j)`` its centre relative to the leader in the
-    leader frame. ``b_L`` (``b_R``) is true when a valid obstacle has ``q_j > 0`` (``< 0``).
-
-    Shapes: ``leader_pos`` ``(B, 3)`` m; ``centers`` ``(B, M, 3)`` m; ``radii`` ``(B, M)`` m
-    (padding slots carry radius 0 and are never valid); ``d_f, d_r, d_u`` ``(B, 3)``;
-    ``det_range, det_lateral`` ``(B,)`` m. Returns ``(B,)`` bool.
+    ``valid`` ``(B, M)``: the obstacles valid in the leader's detection window (eq. 4, see
+    :meth:`uavform.world.contract.World.detection`); ``side`` m ``(B, M)``: positive on the
+    left of the route, negative on the right. ``b_L`` (``b_R``) is true when a valid obstacle
+    lies on the left (right). Returns ``(B,)`` bool.
     """
-    valid, q = detection_window(leader_pos, centers, radii, d_f, d_r, d_u, det_range, det_lateral)
-    left = np.any(valid & (q > 0.0), axis=1)
-    right = np.any(valid & (q < 0.0), axis=1)
+    left = np.any(valid & (side > 0.0), axis=1)
+    right = np.any(valid & (side < 0.0), axis=1)
     return np.asarray(left & right)
-
-
-def detection_window(
-    leader_pos: Array,
-    centers: Array,
-    radii: Array,
-    d_f: Array,
-    d_r: Array,
-    d_u: Array,
-    det_range: Array,
-    det_lateral: Array,
-) -> tuple[NDArray[np.bool_], Array]:
-    """Which obstacles are *valid* for the flag (eq. 4), and their lateral coordinate ``q_j``.
-
-    Shapes as in :func:`restricted_space`. Returns ``valid`` ``(B, M)`` bool and ``q`` m
-    ``(B, M)`` (positive on the left).
-    """
-    r = centers - leader_pos[:, None, :]
-    s = np.einsum("bmi,bi->bm", r, d_f)
-    q = np.einsum("bmi,bi->bm", r, d_r)
-    h = np.einsum("bmi,bi->bm", r, d_u)
-    valid = (
-        (s > 0.0)
-        & (s <= det_range[:, None])
-        & (np.abs(q) - radii <= det_lateral[:, None])
-        & (np.abs(h) < radii)
-    )
-    return np.asarray(valid), np.asarray(q)
 
 
 def target_offsets(flag: NDArray[np.bool_], v_shape: Array, single_file: Array) -> Array:

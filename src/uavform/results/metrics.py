@@ -13,8 +13,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uavform.model.forces import obstacle_clearance, tracking_term
+from uavform.model.forces import tracking_term
 from uavform.model.geometry import min_pair_distance
+from uavform.world.spheres import Spheres
 
 if TYPE_CHECKING:
     from uavform.results.run import Run
@@ -117,11 +118,12 @@ def clearance_series(run: Run) -> Array:
         return np.full(run.position.shape[:2], np.inf)
     centers = np.array([o.center for o in obs], dtype=np.float64)
     radii = np.array([o.radius for o in obs], dtype=np.float64)
+    world = Spheres(centers, radii, np.ones(len(obs), dtype=bool))
     flat = run.position.reshape(-1, 3)
     out = np.empty(len(flat))
     step = max(1, 1_000_000 // len(obs))
     for a in range(0, len(flat), step):
-        out[a : a + step] = obstacle_clearance(flat[a : a + step], centers, radii).min(axis=-1)
+        out[a : a + step] = world.distances(flat[a : a + step]).min(axis=-1)
     return out.reshape(run.position.shape[:2])
 
 

@@ -60,6 +60,10 @@ class Run:
             them (``None``: :meth:`metrics` computes them from the recorded arrays).
         disturbance: what the controllers saw and what acted on the UAVs, for a scenario with
             ``[disturbances]`` (``None`` otherwise); written as extra Parquet columns.
+        diagnostics: what the controller reported beside its command, by name: ``(K+1,)``
+            per sample, ``(K+1, N)`` per UAV or ``(K+1, N, 3)`` vectors; written as extra
+            Parquet columns ``diag.NAME`` (``diag.NAME.x`` … for vectors; per-sample values
+            repeat on every UAV's row, and read back per UAV).
     """
 
     scenario: Scenario
@@ -75,6 +79,7 @@ class Run:
     step: NDArray[np.int64] = field(default=None)  # type: ignore[arg-type]
     summary: dict[str, Any] | None = None
     disturbance: DisturbanceTrace | None = None
+    diagnostics: dict[str, NDArray[Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.step is None:
@@ -143,10 +148,12 @@ class Run:
         cols["mode"] = rep(self.mode.astype(np.int8))
         cols["e_c"] = rep(self.centre_error)
         order = TRAJECTORY_COLUMNS
-        if self.disturbance is not None:  # issue 8: extra columns, only when present
+        if self.disturbance is not None:  # extra columns, only when present
             cols.update(self.disturbance.columns())
             order += TRACE_COLUMNS
-        return pa.table({name: cols[name] for name in order})
+        table = {name: cols[name] for name in order}
+        table.update(_diagnostic_columns(self.diagnostics, n))
+        return pa.table(table)
 
     @classmethod
     def from_table(
@@ -183,7 +190,43 @@ class Run:
             centre_error=np.ascontiguousarray(col["e_c"][::n], dtype=np.float64),
             summary=summary,
             disturbance=_trace(table, n_t, n),
+            diagnostics=_diagnostics(table, n_t, n),
         )
+
+
+#: Prefix of the Parquet columns that hold a controller's diagnostics.
+DIAGNOSTIC_PREFIX = "diag."
+
+
+def _diagnostic_columns(diagnostics: dict[str, NDArray[Any]], n: int) -> dict[str, Any]:
+    """The Parquet columns of ``diagnostics`` (see :class:`Run`), one row per sample and UAV."""
+    cols: dict[str, Any] = {}
+    for name, a in diagnostics.items():
+        key = DIAGNOSTIC_PREFIX + name
+        if a.ndim == 1:
+            cols[key] = np.repeat(a, n)
+        elif a.ndim == 2:
+            cols[key] = a.reshape(-1)
+        else:
+            for i, axis in enumerate("xyz"):
+                cols[f"{key}.{axis}"] = a[..., i].reshape(-1)
+    return cols
+
+
+def _diagnostics(table: pa.Table, n_t: int, n: int) -> dict[str, NDArray[Any]]:
+    """The diagnostics held in ``table``'s ``diag.`` columns."""
+    out: dict[str, NDArray[Any]] = {}
+    names = [c for c in table.column_names if c.startswith(DIAGNOSTIC_PREFIX)]
+    for c in names:
+        name = c[len(DIAGNOSTIC_PREFIX) :]
+        if name.endswith((".x", ".y", ".z")):
+            base = name[:-2]
+            if base not in out:
+                parts = [table.column(f"{DIAGNOSTIC_PREFIX}{base}.{a}").to_numpy() for a in "xyz"]
+                out[base] = np.stack(parts, axis=-1).reshape(n_t, n, 3)
+        else:
+            out[name] = table.column(c).to_numpy().reshape(n_t, n)
+    return out
 
 
 def _trace(table: pa.Table, n_t: int, n: int) -> DisturbanceTrace | None:

@@ -1,0 +1,103 @@
+"""Loading a user's controller named on the command line as ``FILE.py:NAME``.
+
+Contract: :meth:`ControllerSpec.parse` reads ``FILE.py:NAME`` and the file's source once,
+at the boundary (an unreadable file, a missing name, a name that is no controller: a
+:class:`ControllerLoadError` naming the option and the rule). :meth:`ControllerSpec.make`
+executes that source in a fresh module and returns a new controller: ``NAME`` is a
+:class:`~uavform.Controller` subclass (called with no arguments) or a function returning a
+controller. The spec holds the source text, not just the path, so it pickles to a sweep's
+worker processes and Dask workers, which need no copy of the file. Code is loaded only when a
+user names it — on the command line or in Python — never from a scenario or sweep file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+import types
+from dataclasses import dataclass
+from pathlib import Path
+
+from uavform.controllers.contract import Controller
+
+__all__ = ["ControllerLoadError", "ControllerSpec"]
+
+
+class ControllerLoadError(ValueError):
+    """``--controller`` names no usable controller; the message says why."""
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A user's controller: ``path`` (the file, for messages), ``attribute`` (``NAME``) and
+    ``source`` (the file's text)."""
+
+    path: str
+    attribute: str
+    source: str
+
+    @classmethod
+    def parse(cls, text: str) -> ControllerSpec:
+        """``FILE.py:NAME`` → a spec whose :meth:`make` works (checked once here)."""
+        file, sep, name = text.rpartition(":")
+        if not sep or not file or not name:
+            raise ControllerLoadError(
+                f"error: --controller: {text!r}: expected FILE.py:NAME (a Python file and the "
+                "name of a Controller class or factory in it)"
+            )
+        path = Path(file)
+        try:
+            source = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ControllerLoadError(
+                f"error: --controller: {file}: cannot read: {exc.strerror or exc}"
+            ) from None
+        spec = cls(str(path), name, source)
+        spec.make()
+        return spec
+
+    @property
+    def label(self) -> str:
+        """``NAME`` of ``FILE.py``, for messages."""
+        return f"{self.attribute} of {self.path}"
+
+    def _module(self) -> types.ModuleType:
+        digest = hashlib.sha256(self.source.encode()).hexdigest()[:12]
+        key = f"uavform_user_{Path(self.path).stem}_{digest}"
+        cached = sys.modules.get(key)
+        if cached is not None:
+            return cached
+        module = types.ModuleType(key)
+        module.__file__ = self.path
+        sys.modules[key] = module  # classes defined in it must be importable by name (pickle)
+        try:
+            code = compile(self.source, self.path, "exec")
+            exec(code, module.__dict__)  # the user asked for this file by name
+        except Exception as exc:
+            del sys.modules[key]
+            raise ControllerLoadError(
+                f"error: --controller: {self.path}: {type(exc).__name__}: {exc}"
+            ) from None
+        return module
+
+    def make(self) -> Controller:
+        """A new controller from ``NAME``: a subclass of :class:`Controller` called with no
+        arguments, or a function returning a :class:`Controller`."""
+        module = self._module()
+        target = getattr(module, self.attribute, None)
+        if target is None:
+            raise ControllerLoadError(
+                f"error: --controller: {self.path} defines no {self.attribute!r}"
+            )
+        try:
+            made = target() if callable(target) else target
+        except Exception as exc:
+            raise ControllerLoadError(
+                f"error: --controller: {self.label}: calling it raised {type(exc).__name__}: {exc}"
+            ) from None
+        if not isinstance(made, Controller):
+            raise ControllerLoadError(
+                f"error: --controller: {self.label} must be a uavform.Controller subclass or a "
+                f"function returning one (got {type(made).__name__})"
+            )
+        return made

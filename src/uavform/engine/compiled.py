@@ -1,0 +1,75 @@
+"""The compiled per-sample model: the built-in controller, point mass and spheres on numba.
+
+Contract: :class:`CompiledModel` is a :class:`~uavform.engine.model.SampleModel` over the
+compiled kernels of :mod:`uavform.engine.numba.step`, for batches on the plain model (no
+``[controller]`` option, no ``[disturbances]``). It gives the reference model's numbers
+(to within 1e-12 of each quantity's scale) at the compiled speed, one sample at a time, for
+callers that step the batch from outside. Importing it raises ``ImportError`` when numba is
+missing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavform.config.batch import BatchParams
+from uavform.engine.model import ModelSample, measure_sample
+from uavform.engine.numba import step as kernels
+from uavform.model.forces import tracking_term
+from uavform.results.metrics import SampleMeasures, UavReducer
+
+if TYPE_CHECKING:
+    from uavform.config.scenario import Scenario
+    from uavform.disturbances.layer import DisturbanceLayer
+
+__all__ = ["CompiledModel"]
+
+Array = NDArray[np.float64]
+
+
+class CompiledModel:
+    """The plain model of ``params`` on the compiled kernels (see the module docstring)."""
+
+    backend = "numba"
+    controller_name = "paper"
+    dist: DisturbanceLayer | None = None
+
+    def __init__(self, params: BatchParams) -> None:
+        if not params.plain:
+            raise ValueError("the compiled model runs the plain model only")
+        self.P = params
+        self.reducer = UavReducer(params.dt, params.uav_mask)
+        self.offsets = params.v_shape
+
+    def reset(self, scenarios: Sequence[Scenario]) -> None:
+        """Start from ``O(−1) = O_V``."""
+        self.offsets = self.P.v_shape
+
+    def sample(self, k: int, p: Array, v: Array, p_l: Array) -> ModelSample:
+        """Sample ``k`` from the true state ``p`` m, ``v`` m/s ``(B, N, 3)``, ``p_l`` m
+        ``(B, 3)``; advances the offsets to O(k)."""
+        P = self.P
+        s = kernels.sample(P, p, v, p_l, self.offsets)
+        self.offsets = s.offset_leader
+        track = tracking_term(p, v, p_l[:, None, :] + s.offset, s.leader_velocity, P.kp, P.kv)
+        return ModelSample(s, None, None, None, track, P.uav_mask, P.uav_mask)
+
+    def measures(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> SampleMeasures:
+        """The metrics' reductions of sample ``m``."""
+        return measure_sample(self.P, self.reducer, (p, v, p_l), m.sample, m.tracking,
+                              m.present)  # fmt: skip
+
+    def advance(
+        self, p: Array, v: Array, p_l: Array, m: ModelSample, command: Array | None = None
+    ) -> tuple[Array, Array, Array]:
+        """The state at ``k + 1`` (eq. 14) under the sample's command or ``command`` m/s²
+        ``(B, N, 3)``."""
+        s = m.sample
+        if command is not None:
+            s = dataclasses.replace(s, command=np.asarray(command, dtype=np.float64))
+        return kernels.advance(self.P, p, v, p_l, s)

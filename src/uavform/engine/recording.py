@@ -1,0 +1,137 @@
+"""What the engine keeps of a batch while it runs, and its split into one Run per scenario.
+
+Contract: :class:`Recording` holds the recorded samples of ``B`` members (time first:
+``(S, B, N, 3)`` and ``(S, B)``), the measures of every sample, the controller's recorded
+diagnostics, and the disturbance layer's extra arrays; :func:`runs_from_recording` cuts it
+into :class:`~uavform.results.run.Run` records (contiguous copies, each member's own UAVs and
+samples only).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavform.config.batch import BatchParams
+from uavform.config.scenario import Scenario
+from uavform.disturbances.layer import DisturbanceLayer
+from uavform.results.metrics import MetricsAccumulator
+from uavform.results.run import Run
+
+__all__ = ["Recording", "recorded_steps", "runs_from_recording"]
+
+Array = NDArray[np.float64]
+
+#: The per-sample arrays of every recording: name → shape after ``(S, B)``.
+UAV_FIELDS = ("position", "velocity", "command", "offset")
+
+
+def recorded_steps(params: BatchParams, every: int, record: bool) -> NDArray[np.int64]:
+    """The samples a batch records: every ``every``-th and each member's last, ``(S,)``."""
+    if not record:
+        return np.zeros(0, dtype=np.int64)
+    ks = np.arange(0, params.steps + 1, every, dtype=np.int64)
+    return np.union1d(ks, params.steps_each)
+
+
+@dataclass
+class Recording:
+    """The recorded samples of a batch, time first.
+
+    ``steps`` ``(S,)``: the sample indices ``k`` recorded. UAV arrays ``(S, B, N, 3)``, leader
+    arrays ``(S, B, 3)``, ``mode`` (χ) and ``centre_error`` (m) ``(S, B)``. Units SI. ``every``
+    is the recording stride; ``metrics`` holds the measures of every sample; ``diagnostics``
+    the controller's named diagnostics ``(S, B, …)``; ``disturbance`` the disturbance layer
+    of a disturbed batch (else ``None``); ``backend`` the backend that ran (``numpy`` or
+    ``numba``) and ``controller`` the controller's name.
+    """
+
+    steps: NDArray[np.int64]
+    every: int
+    position: Array
+    velocity: Array
+    command: Array
+    offset: Array
+    leader_position: Array
+    leader_velocity: Array
+    mode: NDArray[np.bool_]
+    centre_error: Array
+    metrics: MetricsAccumulator
+    disturbance: DisturbanceLayer | None = None
+    diagnostics: dict[str, NDArray[Any]] = field(default_factory=dict)
+    backend: str = "numpy"
+    controller: str = "paper"
+
+    @classmethod
+    def empty(cls, params: BatchParams, steps: NDArray[np.int64], every: int) -> Recording:
+        """Room for ``len(steps)`` samples of ``params``'s batch."""
+        S, B, N = len(steps), params.batch, params.count
+        return cls(
+            steps=steps,
+            every=every,
+            position=np.empty((S, B, N, 3)),
+            velocity=np.empty((S, B, N, 3)),
+            command=np.empty((S, B, N, 3)),
+            offset=np.empty((S, B, N, 3)),
+            leader_position=np.empty((S, B, 3)),
+            leader_velocity=np.empty((S, B, 3)),
+            mode=np.empty((S, B), dtype=bool),
+            centre_error=np.empty((S, B)),
+            metrics=MetricsAccumulator(params.dt, params.steps_each, params.uav_mask),
+        )
+
+    def keep_diagnostics(self, slot: int, diagnostics: Mapping[str, NDArray[Any]]) -> None:
+        """Store named diagnostics ``(B, …)`` at recording slot ``slot``."""
+        for name, value in diagnostics.items():
+            value = np.asarray(value)
+            if name not in self.diagnostics:
+                self.diagnostics[name] = np.zeros((len(self.steps), *value.shape), value.dtype)
+            self.diagnostics[name][slot] = value
+
+
+def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[Run]:
+    """Split a batch recording into one :class:`Run` per scenario (contiguous copies)."""
+    out = []
+    for b, sc in enumerate(scenarios):
+        kb, n = sc.steps, sc.formation.count
+        take = np.flatnonzero(
+            (rec.steps <= kb) & ((rec.steps % rec.every == 0) | (rec.steps == kb))
+        )
+        steps = rec.steps[take]
+
+        def pick(a: NDArray[Any], uav: bool = False) -> NDArray[Any]:
+            picked = a[take, b, :n] if uav else a[take, b]  # noqa: B023 - used at once
+            return np.ascontiguousarray(picked)
+
+        summary = rec.metrics.result(b)
+        summary["duration"] = sc.simulation.duration
+        dist = rec.disturbance if sc.disturbances is not None and sc.disturbances.active else None
+        if dist is not None:
+            summary.update(dist.metrics.result(b))
+        diagnostics = {
+            name: pick(a, a.ndim > 2 and a.shape[2] == rec.position.shape[2])
+            for name, a in rec.diagnostics.items()
+        }
+        out.append(
+            Run(
+                scenario=sc,
+                t=steps.astype(np.float64) * sc.simulation.dt,
+                position=pick(rec.position, True),
+                velocity=pick(rec.velocity, True),
+                command=pick(rec.command, True),
+                offset=pick(rec.offset, True),
+                leader_position=pick(rec.leader_position),
+                leader_velocity=pick(rec.leader_velocity),
+                mode=pick(rec.mode),
+                centre_error=pick(rec.centre_error),
+                step=steps,
+                summary=summary,
+                disturbance=None if dist is None else dist.rec.pick(take, b, n),
+                diagnostics=diagnostics,
+            )
+        )
+    return out

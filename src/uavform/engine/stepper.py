@@ -1,0 +1,124 @@
+"""The time loop of docs/model.md over a batch, one sample at a time.
+
+Contract: a :class:`Stepper` holds the true state of ``B`` members (``p``, ``v``
+``(B, N, 3)``, ``p_l`` ``(B, 3)``, SI units) and advances it sample by sample,
+``k = 0 … K`` (``K = max K_b``; a member's measures stop at its own ``K_b``). Each
+:meth:`~Stepper.step` computes sample ``k`` (reference, observation, command, vehicle step),
+feeds the measures, records it when asked, and advances to ``k + 1`` — with the controller's
+command, or with one the caller passes (an outside controller or a learning agent in the
+loop). :meth:`~Stepper.peek` computes sample ``k`` without advancing, so that a caller can
+read the reference and observations before choosing its command.
+
+Two models serve it: the numpy reference (:class:`~uavform.engine.model.ReferenceModel`, any
+controller, vehicle, world and disturbance) and, for the built-in controller on the plain
+model, the compiled per-sample kernels (:class:`~uavform.engine.compiled.CompiledModel`),
+which give the same numbers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavform.config.batch import BatchParams
+from uavform.config.scenario import Scenario
+from uavform.engine.model import ModelSample, SampleModel
+from uavform.engine.recording import Recording, recorded_steps
+from uavform.engine.state import initial_state
+
+__all__ = ["Progress", "Stepper"]
+
+Array = NDArray[np.float64]
+
+#: Called as ``progress(done, total)`` every few hundred samples.
+Progress = Callable[[int, int], None]
+
+
+class Stepper:
+    """One batch, stepped from outside (see the module docstring).
+
+    ``model``: a reference or compiled model of the batch ``params`` of ``scenarios``;
+    ``every``: record every ``every``-th sample and each member's last (``record`` false:
+    none; the measures always come from every sample).
+    """
+
+    def __init__(
+        self,
+        scenarios: Sequence[Scenario],
+        params: BatchParams,
+        model: SampleModel,
+        *,
+        every: int = 1,
+        record: bool = True,
+    ) -> None:
+        if every < 1:
+            raise ValueError(f"`every` must be >= 1 (got {every})")
+        self.scenarios, self.params, self.model = tuple(scenarios), params, model
+        steps = recorded_steps(params, every, record)
+        self.slots = {int(k): i for i, k in enumerate(steps)}
+        self.recording = Recording.empty(params, steps, every)
+        self.recording.disturbance = model.dist
+        self.recording.backend = model.backend
+        self.recording.controller = model.controller_name
+        self.k = 0
+        self.p, self.v, self.p_l = initial_state(params)
+        self._pending: ModelSample | None = None
+        model.reset(self.scenarios)
+
+    @property
+    def steps(self) -> int:
+        """``K``, the last sample of the batch."""
+        return self.params.steps
+
+    @property
+    def done(self) -> bool:
+        """True once sample ``K`` has been stepped."""
+        return self.k > self.params.steps
+
+    def peek(self) -> ModelSample:
+        """Sample ``k``, computed once (from the state at ``k``) and not yet stepped."""
+        if self.done:
+            raise RuntimeError(f"the batch ended at sample {self.params.steps}")
+        if self._pending is None:
+            self._pending = self.model.sample(self.k, self.p, self.v, self.p_l)
+        return self._pending
+
+    def step(self, command: Array | None = None) -> ModelSample:
+        """Measure and record sample ``k``, then advance to ``k + 1`` (not past ``K``) with
+        ``command`` m/s² ``(B, N, 3)``, or the controller's when ``None``. Returns sample
+        ``k``."""
+        m = self.peek()
+        k, rec = self.k, self.recording
+        rec.metrics.update(k, self.model.measures(self.p, self.v, self.p_l, m))
+        i = self.slots.get(k)
+        if i is not None:
+            self._record(i, m)
+        if k < self.params.steps:
+            self.p, self.v, self.p_l = self.model.advance(self.p, self.v, self.p_l, m, command)
+        self._pending = None
+        self.k = k + 1
+        return m
+
+    def _record(self, i: int, m: ModelSample) -> None:
+        rec, s = self.recording, m.sample
+        rec.position[i], rec.velocity[i] = self.p, self.v
+        rec.command[i], rec.offset[i] = s.command, s.offset
+        rec.leader_position[i], rec.leader_velocity[i] = self.p_l, s.leader_velocity
+        rec.mode[i], rec.centre_error[i] = s.mode, s.centre_error
+        if m.diagnostics:
+            rec.keep_diagnostics(i, m.diagnostics)
+        dist = rec.disturbance
+        if dist is not None and m.obs is not None:
+            assert m.applied is not None and m.wind is not None and m.seen_separation is not None
+            dist.record(i, m.obs, m.applied, m.wind, m.seen_separation)
+
+    def run(self, progress: Progress | None = None) -> Recording:
+        """Step to the end; ``progress(done, total)`` every 250 samples and at the end."""
+        K = self.params.steps
+        while not self.done:
+            self.step()
+            if progress is not None and ((self.k - 1) % 250 == 0 or self.k == K + 1):
+                progress(self.k, K + 1)
+        return self.recording

@@ -1,0 +1,81 @@
+"""The contract of a world: the obstacles a batch of formations flies among.
+
+Contract: a :class:`World` answers geometric queries for ``B`` scenarios at once (batch axis
+first) about ``M`` obstacle slots per member (``mask`` ``(B, M)`` marks the real ones; a
+padding slot is never near, never valid and never in contact). Every query takes the time
+``t`` ``(B,)`` s, so that moving obstacles answer with their position at ``t``. SI units.
+
+The controllers see obstacles only through these queries (docs/model.md, "World"):
+
+- :meth:`World.surface`: signed distance from points to each obstacle's surface (m, negative
+  inside) and the outward unit normal there — what an artificial potential field needs;
+- :meth:`World.clearance`: the smallest signed distance over the real obstacles, per point;
+- :meth:`World.detection`: which obstacles are *valid* for the restricted-space flag in the
+  leader's detection window, and on which side of the route they lie;
+- :meth:`World.behind`: whether points have not yet passed each obstacle's far side along a
+  direction (formation-aware detection holds the flag until the formation is through).
+
+A new obstacle shape implements these four methods; nothing in the controllers changes.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["Frame", "World"]
+
+Array = NDArray[np.float64]
+Mask = NDArray[np.bool_]
+
+#: The leader frame of every member, ``(d_f, d_r, d_u)``, each ``(B, 3)``: forward, left, up.
+Frame = tuple[Array, Array, Array]
+
+
+class World(ABC):
+    """Obstacles of ``B`` scenarios, ``M`` slots each (see the module docstring)."""
+
+    @property
+    @abstractmethod
+    def mask(self) -> Mask:
+        """``(B, M)`` bool: which obstacle slots hold a real obstacle."""
+
+    @property
+    def slots(self) -> int:
+        """``M``, the number of obstacle slots per member."""
+        return int(self.mask.shape[1])
+
+    @abstractmethod
+    def surface(self, points: Array, t: Array, fallback: Array) -> tuple[Array, Array]:
+        """Signed surface distance and outward unit normal of every obstacle.
+
+        ``points`` m ``(B, N, 3)``; ``t`` s ``(B,)``; ``fallback`` ``(B, 3)``: the unit
+        normal to use where a point's normal is undefined (at a sphere's centre, say).
+        Returns ``distance`` m ``(B, N, M)`` (negative inside) and ``normal`` ``(B, N, M, 3)``.
+        Padding slots may hold any finite values: callers mask them with :attr:`mask`.
+        """
+
+    @abstractmethod
+    def clearance(self, points: Array, t: Array) -> Array:
+        """The smallest signed surface distance over the real obstacles, m, ``(B, N)``;
+        ``+inf`` where a member has none. ``points`` m ``(B, N, 3)``; ``t`` s ``(B,)``."""
+
+    @abstractmethod
+    def detection(
+        self, leader: Array, t: Array, frame: Frame, reach: Array, lateral: Array
+    ) -> tuple[Mask, Array]:
+        """The obstacles *valid* for the restricted-space flag, and their side.
+
+        ``leader`` m ``(B, 3)``; ``t`` s ``(B,)``; ``frame`` the leader frame; ``reach``
+        (``R_det``) and ``lateral`` (``W_det``) m ``(B,)``. Returns ``valid`` ``(B, M)``
+        bool and ``side`` m ``(B, M)``: positive for an obstacle on the left of the route,
+        negative on the right (for spheres, ``q_j`` of eq. 4).
+        """
+
+    @abstractmethod
+    def behind(self, points: Array, t: Array, direction: Array, margin: Array) -> Mask:
+        """Whether each point has not yet passed each obstacle's far side plus ``margin``
+        along ``direction``. ``points`` m ``(B, N, 3)``; ``t`` s ``(B,)``; ``direction``
+        unit ``(B, 3)``; ``margin`` m ``(B,)``. Returns ``(B, N, M)`` bool."""
