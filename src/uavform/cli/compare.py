@@ -18,14 +18,16 @@ import click
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from uavform.cli.options import controller_option, parse_controllers
+from uavform.compare.folder import check_compare_folder, write_compare_folder
 from uavform.compare.variants import (
     VARIANTS,
     CompareFolderError,
-    check_compare_folder,
+    Variant,
     compare_scenario,
     comparison_data,
     parse_variants,
-    write_compare_folder,
+    user_variant,
 )
 from uavform.config.scenario import ScenarioError, load_scenario, parse_override
 from uavform.output.folder import output_path_problem
@@ -101,6 +103,7 @@ def _engine(kind: str, workers: int) -> Engine:
 )
 @click.option("--batch-size", type=click.IntRange(min=1), default=8, show_default=True,
               help="With --sweep: runs simulated together by one worker call.")  # fmt: skip
+@controller_option(multiple=True, extra=" Each one is one more column beside the variants.")
 def compare(
     scenario: str,
     variants_text: str | None,
@@ -112,11 +115,15 @@ def compare(
     engine: str,
     workers: int | None,
     batch_size: int,
+    controllers: tuple[str, ...],
 ) -> None:
     """Run controller variants side by side on SCENARIO (default: paper) — and, with
     --sweep, over a sweep's scenarios — and write comparison.json, comparison.md and overlay
     figures into one folder."""
-    names = parse_variants(variants_text)
+    names: list[str | Variant] = list(parse_variants(variants_text))
+    for spec in parse_controllers(controllers):
+        taken = [n if isinstance(n, str) else n.name for n in names]
+        names.append(user_variant(spec, taken))
     sc = load_scenario(scenario, dict(parse_override(s) for s in sets))
     if runs is not None and sweep_file is None:
         raise ScenarioError(["error: --runs: needs --sweep"])
@@ -127,10 +134,11 @@ def compare(
         plan = load_sweep(sweep_file, base_override=sc)
         from uavform.compare.sweep import variant_plan
 
-        for name in names:  # every variant must take the sweep's runs, before anything runs
+        for entry in names:  # every variant must take the sweep's runs, before anything runs
             try:
-                variant_plan(plan, name, runs)
+                variant_plan(plan, entry, runs)
             except ScenarioError as exc:
+                name = entry if isinstance(entry, str) else entry.name
                 raise ScenarioError(
                     [f"error: {sweep_file}: variant {name}: {line.removeprefix('error: ')}"
                      for line in exc.lines]

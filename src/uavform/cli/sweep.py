@@ -24,6 +24,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
+from uavform.cli.options import controller_option, parse_controllers
 from uavform.config.scenario import ScenarioError
 from uavform.sweep.engines import DaskEngine, Engine, InlineEngine, LocalEngine
 from uavform.sweep.runner import DEFAULT_BATCH_SIZE, Tally, make_batches, open_store, run_sweep
@@ -116,6 +117,10 @@ def _plan_summary(plan: SweepPlan, pending: int, batches: int) -> str:
               show_default=True, help="Compute kernels of simulate_batch.")  # fmt: skip
 @click.option("--dry-run", is_flag=True,
               help="Validate and expand the sweep, say what would run, run nothing.")  # fmt: skip
+@controller_option(
+    extra=" Its runs go to their own database (default: SWEEP_FILE with the suffix "
+    ".NAME.sqlite), so that controllers are never mixed in one."
+)
 def sweep(
     sweep_file: Path,
     db: Path | None,
@@ -126,13 +131,16 @@ def sweep(
     batch_size: int,
     backend: str,
     dry_run: bool,
+    controller: str | None,
 ) -> None:
     """Run the study defined in SWEEP_FILE (grid × random samples of a base scenario) and
     store one row per run in an SQLite database; stop it at any time and rerun to resume."""
     if address is not None and engine != "dask":
         raise ScenarioError(["error: --address: needs --engine dask"])
     plan = load_sweep(sweep_file)
-    db = db if db is not None else sweep_file.with_suffix(".sqlite")
+    spec = None if controller is None else parse_controllers([controller])[0]
+    suffix = ".sqlite" if spec is None else f".{spec.attribute}.sqlite"
+    db = db if db is not None else sweep_file.with_suffix(suffix)
     done = _done_in(plan, db, must_exist=resume)
     if dry_run:
         pending = len(plan.runs) - len(done)
@@ -152,7 +160,8 @@ def sweep(
             try:
                 with _progress(plan.name) as bar:
                     result = run_sweep(plan, store, eng, batch_size=batch_size,
-                                       backend=backend, progress=bar)  # fmt: skip
+                                       backend=backend, progress=bar,
+                                       controller=spec)  # fmt: skip
             except KeyboardInterrupt:
                 counts = store.counts()
                 click.echo(

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 
-from uavform.compare.variants import variant_scenario
+from uavform.compare.variants import Variant, resolve_variant, variant_scenario
 from uavform.config.scenario import dump_scenario
 from uavform.figures import style as ps
 from uavform.sweep.criteria import CRITERIA, bounds_of, judge, wilson
@@ -62,14 +62,15 @@ SWEEP_METRICS: tuple[str, ...] = (
 _LOW_IS_BAD = frozenset({"min_obstacle_clearance", "min_separation"})
 
 
-def variant_plan(plan: SweepPlan, name: str, limit: int | None = None) -> SweepPlan:
-    """The runs of ``plan`` (the first ``limit``; ``None``: all) with variant ``name`` applied;
-    named ``<sweep>-<variant>``. Raises :class:`~uavform.config.scenario.ScenarioError` when a run's
-    scenario does not take the variant."""
+def variant_plan(plan: SweepPlan, variant: Variant | str, limit: int | None = None) -> SweepPlan:
+    """The runs of ``plan`` (the first ``limit``; ``None``: all) with ``variant`` applied;
+    named ``<sweep>-<variant>``. Raises :class:`~uavform.config.scenario.ScenarioError` when a
+    run's scenario does not take the variant."""
+    name = resolve_variant(variant).name
     runs = plan.runs if limit is None else plan.runs[:limit]
     derived = []
     for r in runs:
-        sc = variant_scenario(r.scenario, name)
+        sc = variant_scenario(r.scenario, variant)
         toml = dump_scenario(sc)
         derived.append(RunSpec(r.index, r.grid_point, r.sample, r.params, sc, toml, run_id(toml)))
     return replace(plan, name=f"{plan.name}-{name}", runs=tuple(derived))
@@ -124,7 +125,7 @@ def summarise_variant(plan: SweepPlan, db: Path) -> dict[str, Any]:
 
 def run_variant_sweeps(
     plan: SweepPlan,
-    names: Sequence[str],
+    names: Sequence[str | Variant],
     folder: Path,
     engine: Engine,
     *,
@@ -140,8 +141,10 @@ def run_variant_sweeps(
     """
     (folder / "sweep").mkdir(parents=True, exist_ok=True)
     entries = []
-    for name in names:
-        vplan = variant_plan(plan, name, limit)
+    for entry in names:
+        variant = resolve_variant(entry)
+        name = variant.name
+        vplan = variant_plan(plan, variant, limit)
         db = folder / "sweep" / f"{name}.sqlite"
         bar: Callable[[Tally], None] | None = None
         if progress is not None:
@@ -151,8 +154,9 @@ def run_variant_sweeps(
 
         with open_store(vplan, db) as store:
             result = run_sweep(
-                vplan, store, engine, batch_size=batch_size, backend="numpy", progress=bar
-            )
+                vplan, store, engine, batch_size=batch_size, backend="numpy", progress=bar,
+                controller=variant.controller,
+            )  # fmt: skip
         summary = summarise_variant(vplan, db)
         entries.append(
             {

@@ -2,28 +2,23 @@
 
 Contract: :data:`VARIANTS` is the one table mapping a variant's name to the ``--set``-style
 overrides it applies on top of a scenario (docs/comparison.md shows it); :func:`compare_scenario`
-simulates each variant on the numpy path and returns one :class:`VariantResult` each;
-:func:`comparison_data` and :func:`comparison_markdown` turn results (and, optionally, the
-sweep summaries of :mod:`uavform.compare.sweep`) into ``comparison.json`` and the Markdown
-table; :func:`write_compare_folder` writes the folder (``comparison.json``, ``comparison.md``,
-``figures/``).
+simulates each variant — or a user's controller, :func:`user_variant` — on the numpy path and
+returns one :class:`VariantResult` each; :func:`comparison_data` turns results (and,
+optionally, the sweep summaries of :mod:`uavform.compare.sweep`) into ``comparison.json``.
+The Markdown table is :mod:`uavform.compare.markdown`'s, the folder
+:mod:`uavform.compare.folder`'s.
 """
 
 from __future__ import annotations
 
-import json
-import os
-import shutil
-import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from uavform.config.scenario import Scenario, ScenarioError
+from uavform.controllers.loader import ControllerSpec
 from uavform.engine.loop import simulate
-from uavform.results.metrics import METRIC_DESCRIPTIONS
 from uavform.results.run import Run
 
 __all__ = [
@@ -34,13 +29,12 @@ __all__ = [
     "CompareFolderError",
     "Variant",
     "VariantResult",
-    "check_compare_folder",
     "compare_scenario",
     "comparison_data",
-    "comparison_markdown",
     "parse_variants",
+    "resolve_variant",
+    "user_variant",
     "variant_scenario",
-    "write_compare_folder",
 ]
 
 #: Two standard gravities, m/s²: the ``accel-limit`` variant's bound, about what a multirotor
@@ -50,11 +44,28 @@ ACCEL_2G = 2 * 9.80665
 
 @dataclass(frozen=True)
 class Variant:
-    """A named variant: what it tests and the overrides (dotted key → value) it applies."""
+    """A named variant: what it tests, the overrides (dotted key → value) it applies and the
+    controller it flies (``None``: the built-in one the scenario describes)."""
 
     name: str
     summary: str
     overrides: Mapping[str, Any]
+    controller: ControllerSpec | None = None
+
+
+def user_variant(spec: ControllerSpec, taken: Sequence[str] = ()) -> Variant:
+    """A user's controller as one more variant, named by its ``name`` (made unique against
+    ``taken`` with a numeric suffix)."""
+    base = str(getattr(spec.make(), "name", spec.attribute)) or spec.attribute
+    name, i = base, 2
+    while name in taken or name in VARIANTS:
+        name, i = f"{base}-{i}", i + 1
+    return Variant(name, f"{spec.attribute} of {spec.path} (--controller)", {}, spec)
+
+
+def resolve_variant(variant: Variant | str) -> Variant:
+    """A :class:`Variant` from itself or from its name in :data:`VARIANTS`."""
+    return VARIANTS[variant] if isinstance(variant, str) else variant
 
 
 #: Every variant of ``uavform compare``, in report order.
@@ -136,33 +147,39 @@ def parse_variants(text: str | None) -> list[str]:
     return names
 
 
-def variant_scenario(scenario: Scenario, name: str) -> Scenario:
-    """``scenario`` with the overrides of variant ``name`` applied (validated; name kept)."""
-    return scenario.with_overrides(VARIANTS[name].overrides)
+def variant_scenario(scenario: Scenario, variant: Variant | str) -> Scenario:
+    """``scenario`` with the overrides of ``variant`` (or of the variant of that name)
+    applied (validated; name kept)."""
+    return scenario.with_overrides(resolve_variant(variant).overrides)
 
 
 @dataclass(frozen=True)
 class VariantResult:
-    """One variant's run on the scenario: its :class:`Run`, metrics and wall time (s)."""
+    """One variant's run on the scenario: its :class:`Run`, metrics and wall time (s), and
+    the :class:`Variant` it ran."""
 
     name: str
     run: Run
     metrics: dict[str, Any]
     wall_time_s: float
+    variant: Variant | None = None
 
 
 def compare_scenario(
     scenario: Scenario,
-    names: Sequence[str],
+    names: Sequence[str | Variant],
     progress: Callable[[str, int, int], None] | None = None,
 ) -> list[VariantResult]:
-    """Simulate every variant in ``names`` on ``scenario`` (numpy path, every sample recorded).
+    """Simulate every variant in ``names`` (names of :data:`VARIANTS`, or variants such as
+    :func:`user_variant`) on ``scenario`` (numpy path, every sample recorded).
 
     ``progress(variant, done, total)`` is called as samples are computed.
     """
     out = []
-    for name in names:
-        sc = variant_scenario(scenario, name)
+    for entry in names:
+        variant = resolve_variant(entry)
+        name = variant.name
+        sc = variant_scenario(scenario, variant)
         bar: Progress | None = None
         if progress is not None:
 
@@ -170,9 +187,10 @@ def compare_scenario(
                 progress(_name, done, total)
 
         t0 = time.perf_counter()
-        run = simulate(sc, bar, backend="numpy")
+        made = None if variant.controller is None else variant.controller.make()
+        run = simulate(sc, bar, backend="numpy", controller=made)
         wall = time.perf_counter() - t0
-        out.append(VariantResult(name, run, run.metrics(), wall))
+        out.append(VariantResult(name, run, run.metrics(), wall, variant))
     return out
 
 
@@ -186,8 +204,8 @@ def comparison_data(
         "variants": [
             {
                 "name": r.name,
-                "summary": VARIANTS[r.name].summary,
-                "overrides": dict(VARIANTS[r.name].overrides),
+                "summary": resolve_variant(r.variant or r.name).summary,
+                "overrides": dict(resolve_variant(r.variant or r.name).overrides),
                 "wall_time_s": r.wall_time_s,
                 "metrics": r.metrics,
             }
@@ -197,105 +215,3 @@ def comparison_data(
     if sweep is not None:
         data["sweep"] = dict(sweep)
     return data
-
-
-def _cell(value: Any) -> str:
-    if value is None:
-        return "–"
-    if isinstance(value, bool):
-        return str(value).lower()
-    if isinstance(value, float):
-        return f"{value:.3g}" if abs(value) >= 1000 or 0 < abs(value) < 0.01 else f"{value:.2f}"
-    if isinstance(value, list):
-        return "; ".join(f"[{a:.2f}, {b:.2f}]" for a, b in value) or "none"
-    return str(value)
-
-
-def _recoveries(times: list[float | None] | None) -> str:
-    if not times:
-        return "none"
-    return "; ".join("–" if t is None else f"{t:.2f}" for t in times)
-
-
-def comparison_markdown(data: Mapping[str, Any]) -> str:
-    """``comparison.md``: the variants and their overrides, the metrics side by side (one
-    column per variant) and, for a sweep, success rates with Wilson 95 % intervals."""
-    variants = data["variants"]
-    names = [v["name"] for v in variants]
-    lines = [f"# Controller variants on `{data['scenario']}`", ""]
-    lines += ["| variant | what it is | overrides | wall time (s) |", "|---|---|---|---:|"]
-    for v in variants:
-        sets = ", ".join(f"`{k}={json.dumps(val)}`" for k, val in v["overrides"].items())
-        lines.append(f"| {v['name']} | {v['summary']} | {sets or '–'} | {v['wall_time_s']:.2f} |")
-    lines += ["", "| measure | unit | " + " | ".join(names) + " |"]
-    lines.append("|---|---|" + "---:|" * len(names))
-    for key in COMPARE_METRICS:
-        if not any(key in v["metrics"] for v in variants):
-            continue
-        label, unit = METRIC_DESCRIPTIONS.get(key, (key, ""))
-        cells = " | ".join(_cell(v["metrics"].get(key)) for v in variants)
-        lines.append(f"| {label} | {unit} | {cells} |")
-    windows = " | ".join(_cell(v["metrics"].get("single_file_windows")) for v in variants)
-    lines.append(f"| Single-file windows | s | {windows} |")
-    if any("recovery_times" in v["metrics"] for v in variants):
-        rec = " | ".join(_recoveries(v["metrics"].get("recovery_times")) for v in variants)
-        lines.append(f"| Recovery after each window (–: not recovered) | s | {rec} |")
-    sweep = data.get("sweep")
-    if sweep is not None:
-        from uavform.compare.sweep import sweep_markdown
-
-        lines += ["", *sweep_markdown(sweep)]
-    return "\n".join(lines) + "\n"
-
-
-def check_compare_folder(path: Path) -> None:
-    """Raise :class:`CompareFolderError` unless a comparison may be written at ``path``: a
-    path that does not exist, or a folder holding nothing but :data:`COMPARE_ENTRIES` (an
-    earlier or interrupted comparison)."""
-    if path.exists() and not path.is_dir():
-        raise CompareFolderError(f"{path}: exists and is not a folder")
-    if path.is_dir() and not {p.name for p in path.iterdir()} <= COMPARE_ENTRIES:
-        raise CompareFolderError(
-            f"{path}: exists and is not a uavform comparison; refusing to write into it "
-            "(choose --out)"
-        )
-
-
-def write_compare_folder(
-    folder: Path,
-    data: Mapping[str, Any],
-    results: Sequence[VariantResult],
-    *,
-    figures: bool = True,
-    sweep_figure: Callable[[Path], None] | None = None,
-) -> Path:
-    """Write ``comparison.json``, ``comparison.md`` and ``figures/`` into ``folder``.
-
-    The three are written into a temporary folder first and moved into place together, so an
-    earlier comparison is replaced only once the new one is complete; other files in
-    ``folder`` (a sweep's databases) are kept. ``sweep_figure(figures_dir)`` draws the sweep's
-    figure. Returns ``folder``.
-    """
-    check_compare_folder(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".compare-", dir=folder))
-    try:
-        text = json.dumps(data, indent=2, allow_nan=False) + "\n"
-        (tmp / "comparison.json").write_text(text, encoding="utf-8")
-        (tmp / "comparison.md").write_text(comparison_markdown(data), encoding="utf-8")
-        if figures:
-            from uavform.compare.figures import save_compare_figures
-
-            (tmp / "figures").mkdir()
-            save_compare_figures(results, tmp / "figures")
-            if sweep_figure is not None:
-                sweep_figure(tmp / "figures")
-            old = folder / "figures"
-            if old.exists():
-                shutil.rmtree(old)
-            os.replace(tmp / "figures", old)
-        for name in ("comparison.md", "comparison.json"):  # the marker file last
-            os.replace(tmp / name, folder / name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return folder

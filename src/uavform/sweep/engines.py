@@ -27,6 +27,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from uavform.config.scenario import Scenario
+from uavform.controllers.loader import ControllerSpec
 from uavform.engine.loop import simulate_batch
 from uavform.sweep.store import Outcome
 
@@ -62,9 +63,20 @@ def _error(exc: BaseException) -> str:
     return text if len(text) <= _ERROR_CHARS else "…" + text[-_ERROR_CHARS:]
 
 
-def _simulate(run_ids: Sequence[str], scenarios: Sequence[Scenario], backend: str) -> list[Outcome]:
+def _simulate(
+    run_ids: Sequence[str],
+    scenarios: Sequence[Scenario],
+    backend: str,
+    controller: ControllerSpec | None,
+) -> list[Outcome]:
     t0 = time.perf_counter()
-    runs = simulate_batch(scenarios, metrics_only=True, backend=backend)  # type: ignore[arg-type]
+    made = None if controller is None else controller.make()
+    runs = simulate_batch(
+        scenarios,
+        metrics_only=True,
+        backend=backend,  # type: ignore[arg-type]
+        controller=made,
+    )
     wall = (time.perf_counter() - t0) / len(runs)
     return [Outcome(i, "done", r.metrics(), None, wall) for i, r in zip(run_ids, runs, strict=True)]
 
@@ -83,10 +95,13 @@ def simulate_members(
     tomls: Sequence[str],
     backend: str = "auto",
     single_thread: bool = True,
+    controller: ControllerSpec | None = None,
 ) -> list[Outcome]:
     """Simulate one batch and return one :class:`~uavform.sweep.store.Outcome` per member.
 
-    Runs in a worker (``single_thread``: limit the compiled kernels to one thread). A member
+    Runs in a worker (``single_thread``: limit the compiled kernels to one thread) with
+    ``controller`` (``None``: the built-in one; a spec carries its source, so the worker
+    needs no copy of the file). A member
     whose TOML does not load, or whose simulation raises when run alone, is ``failed`` with
     the traceback; the others are ``done``.
     """
@@ -102,14 +117,14 @@ def simulate_members(
             outcomes[run_id] = Outcome(run_id, "failed", None, _error(exc), 0.0)
     if ids:
         try:
-            outcomes.update((o.run_id, o) for o in _simulate(ids, scenarios, backend))
+            outcomes.update((o.run_id, o) for o in _simulate(ids, scenarios, backend, controller))
         except Exception as batch_exc:
             if len(ids) == 1:
                 outcomes[ids[0]] = Outcome(ids[0], "failed", None, _error(batch_exc), 0.0)
             else:  # find the bad member(s): run each alone
                 for run_id, sc in zip(ids, scenarios, strict=True):
                     try:
-                        outcomes[run_id] = _simulate([run_id], [sc], backend)[0]
+                        outcomes[run_id] = _simulate([run_id], [sc], backend, controller)[0]
                     except Exception as exc:
                         outcomes[run_id] = Outcome(run_id, "failed", None, _error(exc), 0.0)
     return [outcomes[i] for i in run_ids]
@@ -117,6 +132,9 @@ def simulate_members(
 
 class Engine(ABC):
     """Submits batches and yields them as they finish; subclasses say where they run."""
+
+    #: The controller of the batches being run (``None``: the built-in one).
+    controller: ControllerSpec | None = None
 
     name = "engine"
     #: Worker processes (or threads of a cluster) the batches are spread over.
@@ -150,8 +168,11 @@ class Engine(ABC):
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def run(self, batches: Iterable[Batch], backend: str) -> Iterator[tuple[Batch, list[Outcome]]]:
+    def run(
+        self, batches: Iterable[Batch], backend: str, controller: ControllerSpec | None = None
+    ) -> Iterator[tuple[Batch, list[Outcome]]]:
         """Yield ``(batch, outcomes)`` as batches finish, in any order."""
+        self.controller = controller
         source = iter(batches)
         retry: deque[Batch] = deque()
         inflight: dict[Any, Batch] = {}
@@ -206,7 +227,9 @@ class InlineEngine(Engine):
     def _submit(self, batch: Batch, backend: str) -> Any:
         future: cf.Future[list[Outcome]] = cf.Future()
         try:
-            outcomes = simulate_members(batch.run_ids, batch.tomls, backend, single_thread=False)
+            outcomes = simulate_members(
+                batch.run_ids, batch.tomls, backend, single_thread=False, controller=self.controller
+            )
             future.set_result(outcomes)
         except Exception as exc:
             future.set_exception(exc)
@@ -266,10 +289,14 @@ class LocalEngine(Engine):
 
     def _submit(self, batch: Batch, backend: str) -> Any:
         try:
-            return self.pool.submit(simulate_members, batch.run_ids, batch.tomls, backend)
+            return self.pool.submit(
+                simulate_members, batch.run_ids, batch.tomls, backend, controller=self.controller
+            )
         except cf.BrokenExecutor:
             self._lost(cf.BrokenExecutor())
-            return self.pool.submit(simulate_members, batch.run_ids, batch.tomls, backend)
+            return self.pool.submit(
+                simulate_members, batch.run_ids, batch.tomls, backend, controller=self.controller
+            )
 
     def _wait(self, futures: list[Any]) -> set[Any]:
         return set(cf.wait(futures, return_when=cf.FIRST_COMPLETED).done)
@@ -313,7 +340,10 @@ class DaskEngine(Engine):
         self.slots = 2 * self.workers
 
     def _submit(self, batch: Batch, backend: str) -> Any:
-        return self.client.submit(simulate_members, batch.run_ids, batch.tomls, backend, pure=False)
+        return self.client.submit(
+            simulate_members, batch.run_ids, batch.tomls, backend, controller=self.controller,
+            pure=False,
+        )  # fmt: skip
 
     def _wait(self, futures: list[Any]) -> set[Any]:
         return set(self._wait_any(futures, return_when="FIRST_COMPLETED").done)

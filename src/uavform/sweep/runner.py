@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from uavform.controllers.loader import ControllerSpec
 from uavform.sweep.criteria import bounds_of, judge
 from uavform.sweep.engines import Batch, Engine
 from uavform.sweep.spec import RunSpec, SweepPlan
@@ -114,8 +115,10 @@ def run_sweep(
     batch_size: int = DEFAULT_BATCH_SIZE,
     backend: str = "auto",
     progress: Callable[[Tally], None] | None = None,
+    controller: ControllerSpec | None = None,
 ) -> SweepResult:
-    """Run every run of ``plan`` not yet ``done`` in ``store`` on ``engine``.
+    """Run every run of ``plan`` not yet ``done`` in ``store`` on ``engine``, with
+    ``controller`` (``None``: the built-in one).
 
     ``progress(tally)`` is called once at the start and after every batch written.
     """
@@ -130,7 +133,7 @@ def run_sweep(
     if progress is not None:
         progress(tally)
     try:
-        for _, outcomes in engine.run(batches, backend):
+        for _, outcomes in engine.run(batches, backend, controller):
             store.record((o, _row(by_id[o.run_id])) for o in outcomes)
             for o in outcomes:
                 if o.status == "done" and o.metrics is not None:
