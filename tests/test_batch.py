@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 import uavform
 from uavform import Run, Scenario
 from uavform.engine.loop import simulate, simulate_batch
+from uavform.output.folder import write_run_folder
 from uavform.results.metrics import compute_metrics
 
 ARRAYS = ("t", "step", "position", "velocity", "command", "offset", "leader_position",
@@ -98,7 +101,7 @@ def test_metrics_only_records_nothing_and_measures_everything(alone: list[Run]) 
 def test_a_thinned_run_saves_and_loads_with_its_metrics(tmp_path) -> None:
     sc = uavform.load_scenario("narrow-passage", {"simulation.duration": 8.0})
     run = simulate(sc, record_every=10, backend="numpy")
-    run.save(tmp_path / "r", figures=False)
+    write_run_folder(run, Path(tmp_path / "r"), figures=False)
     back = uavform.load_run(tmp_path / "r")
     _close(back, run, rtol=0.0)
     assert back.metrics() == run.metrics()

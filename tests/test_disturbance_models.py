@@ -19,8 +19,10 @@ from uavform.engine.loop import simulate
 from uavform.engine.model import ReferenceModel
 from uavform.figures.disturbances import plot_disturbances
 from uavform.model.geometry import min_pair_distance, offsets_to_world
+from uavform.output.folder import write_run_folder
+from uavform.results.load import load_run
 from uavform.results.report import render_report
-from uavform.results.run import TRAJECTORY_COLUMNS, load_run
+from uavform.results.run import TRAJECTORY_COLUMNS
 from uavform.vehicles.point_mass import LaggedPointMass
 from uavform.world.spheres import Spheres
 
@@ -215,7 +217,7 @@ def test_the_trace_is_saved_as_extra_columns_and_read_back_exactly(tmp_path: Pat
         },
     )
     run = simulate(sc)
-    folder = run.save(tmp_path / "run", figures=False)
+    folder = write_run_folder(run, Path(tmp_path / "run"), figures=False)
     names = pq.read_schema(folder / "trajectory.parquet").names
     assert names == list(TRAJECTORY_COLUMNS) + list(TRACE_COLUMNS)
     back = load_run(folder)
@@ -232,7 +234,7 @@ def test_the_trace_is_saved_as_extra_columns_and_read_back_exactly(tmp_path: Pat
         assert x.dtype == y.dtype and np.array_equal(x, y, equal_nan=True), name
     assert back.metrics()["perceived_min_separation"] == run.metrics()["perceived_min_separation"]
     plain = simulate(uavform.load_scenario("paper", {"simulation.duration": 1.0}))
-    folder = plain.save(tmp_path / "plain", figures=False)
+    folder = write_run_folder(plain, Path(tmp_path / "plain"), figures=False)
     assert pq.read_schema(folder / "trajectory.parquet").names == list(TRAJECTORY_COLUMNS)
     assert load_run(folder).disturbance is None
 

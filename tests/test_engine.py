@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import fields
+from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
@@ -25,6 +26,7 @@ from uavform.model.forces import collision_term, exact_views, obstacle_term, tra
 from uavform.model.formation import restricted_space, smooth_offsets, target_offsets
 from uavform.model.geometry import clip_speed, leader_frame, offsets_to_world
 from uavform.model.leader import centre_error, leader_speed
+from uavform.output.folder import write_run_folder
 from uavform.results.run import TRAJECTORY_COLUMNS
 from uavform.world.spheres import Spheres
 
@@ -487,7 +489,7 @@ def test_run_folder_round_trip_is_lossless(tmp_path) -> None:
     pytest.importorskip("uavform.output.folder")
     sc = uavform.load_scenario("paper", {"simulation.duration": 4.0})
     run = uavform.simulate(sc)
-    out = run.save(tmp_path / "run", figures=False)
+    out = write_run_folder(run, Path(tmp_path / "run"), figures=False)
     back = uavform.load_run(out)
     _assert_same_run(back, run)
     # the saved scenario reproduces the run exactly

@@ -17,6 +17,7 @@ import pytest
 
 from uavform import load_run, load_scenario, simulate
 from uavform.cli.main import main
+from uavform.output.folder import write_run_folder
 from uavform.replay import ReplayLimits, frame_indices, render_replay, replay_data, uav_subset
 from uavform.replay.data import clearance_at, separation_at
 from uavform.replay.page import json_for_html
@@ -198,7 +199,7 @@ def test_no_replay_and_metrics_only_write_no_page() -> None:
     assert not Path("a/replay.html").exists()
     assert main(["run", "paper", "--out", "b", "--metrics-only", *SHORT]) == 0
     assert not Path("b/replay.html").exists()
-    load_run("a").save("c", figures=False, replay=False)
+    write_run_folder(load_run("a"), Path("c"), figures=False, replay=False)
     assert not Path("c/replay.html").exists()
 
 

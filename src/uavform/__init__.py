@@ -22,7 +22,9 @@ from uavform.config.scenario import (
 from uavform.controllers.contract import Controller
 from uavform.engine.loop import make_stepper, simulate, simulate_batch
 from uavform.engine.stepper import Stepper
-from uavform.results.run import Run, RunFolderError, load_run
+from uavform.output.folder import write_run_folder
+from uavform.results.load import load_run
+from uavform.results.run import Run, RunFolderError
 from uavform.vehicles.contract import Vehicle
 from uavform.world.contract import World
 
@@ -48,4 +50,5 @@ __all__ = [
     "make_stepper",
     "simulate",
     "simulate_batch",
+    "write_run_folder",
 ]

@@ -1,4 +1,4 @@
-"""The command line (SPEC §4), thin over the library.
+"""The command line (the README), thin over the library.
 
 Exit status: 0 done; 2 bad input (usage, scenario, ``--set``, output folder) with ``error: …``
 lines on stderr and no traceback; 1 an unexpected failure. Progress is shown on a terminal.
@@ -39,8 +39,9 @@ from uavform.output.folder import (
     write_run_folder,
 )
 from uavform.replay import REPLAY_FILE, ReplayError, write_replay
+from uavform.results.load import load_run
 from uavform.results.metrics import METRIC_DESCRIPTIONS
-from uavform.results.run import Run, RunFolderError, load_run
+from uavform.results.run import Run, RunFolderError
 
 __all__ = ["app", "main"]
 

@@ -72,7 +72,7 @@ def resolve_variant(variant: Variant | str) -> Variant:
 VARIANTS: dict[str, Variant] = {
     v.name: v
     for v in (
-        Variant("paper", "the paper's controller (SPEC §1) as the scenario sets it", {}),
+        Variant("paper", "the paper's controller (docs/model.md) as the scenario sets it", {}),
         Variant("fixed-v", "never switch: always the V", {"controller.switching": "fixed-v"}),
         Variant("single-file", "always single file", {"controller.switching": "single-file"}),
         Variant("abrupt", "no smoothing of the switch: λ_f = 1", {"formation.smoothing": 1.0}),

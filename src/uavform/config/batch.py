@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from uavform.config.controller_options import VariantParams
+from uavform.config.controller_batch import VariantParams
 from uavform.config.disturbance_batch import DisturbanceParams
 from uavform.config.scenario import Scenario
 from uavform.model.geometry import leader_frame
@@ -71,21 +71,24 @@ class BatchParams:
 
     @property
     def controller_plain(self) -> bool:
-        """True when no member turns a ``[controller]`` option on: plain SPEC §1, which every
+        """True when no member turns a ``[controller]`` option on: the plain model (docs/model.md),
+        which every
         backend computes; otherwise only the numpy path does."""
         return self.variant is None or self.variant.plain
 
     @property
     def undisturbed(self) -> bool:
-        """True when every disturbance option of every member is off: plain SPEC §1, which
+        """True when every disturbance option of every member is off: the plain model
+        (docs/model.md), which
         any backend may run; otherwise only the numpy path can (see
         :mod:`uavform.disturbances.disturbed`)."""
         return self.disturbances is None
 
     @property
     def plain(self) -> bool:
-        """True when every member runs plain SPEC §1 (no variant, no disturbance): the model
-        the compiled backends implement. Anything else runs on the numpy path."""
+        """True when every member runs the plain model of docs/model.md (no variant, no
+        disturbance): the model the compiled backends implement. Anything else runs on the numpy
+        path."""
         return self.controller_plain and self.undisturbed
 
     @property

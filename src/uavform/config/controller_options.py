@@ -1,27 +1,21 @@
 """The ``[controller]`` scenario section: controller variants beyond the paper, all off by default.
 
 Contract: :class:`ControllerOptions` is the validated section (one field per concern, a unit on
-each); :class:`VariantParams` holds the same numbers for a batch, axis ``B`` first, and says
-whether every option is off (:attr:`VariantParams.plain`), in which case the engine runs plain
-SPEC §1. Nothing here computes physics; the variants themselves are in
-:mod:`uavform.controllers.variant_hooks` and the modules it calls.
+each); :class:`~uavform.config.controller_batch.VariantParams` holds the same numbers for a
+batch. Nothing here computes physics; the variants themselves are options of
+:class:`~uavform.controllers.PaperController` and its wrappers.
 """
 
 from __future__ import annotations
 
 import importlib.util
-from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
-if TYPE_CHECKING:
-    from uavform.config.scenario import Scenario
-
-__all__ = ["SWITCHING_CODES", "ControllerOptions", "VariantParams"]
+__all__ = ["SWITCHING_CODES", "ControllerOptions"]
 
 Array = NDArray[np.float64]
 
@@ -30,10 +24,10 @@ SWITCHING_CODES = {"paper": 0, "fixed-v": 1, "single-file": 2}
 
 
 class ControllerOptions(BaseModel):
-    """Controller variants (see docs/scenario.md and docs/model.md); the defaults are SPEC §1.
+    """Controller variants (see docs/scenario.md and docs/model.md); the defaults are docs/model.md.
 
     ``switching``: ``paper`` (the flag decides), ``fixed-v`` (never single file) or
-    ``single-file`` (always). ``detection``: ``leader`` (SPEC, eqs. 4–5) or
+    ``single-file`` (always). ``detection``: ``leader`` (docs/model.md, eqs. 4–5) or
     ``formation-aware`` (held until every UAV has passed the flagged obstacles by
     ``release_margin`` m, then for ``hold_time`` s more). ``accel_max`` (m/s², ``None`` = off)
     clamps ``‖u_i‖``. ``escape_gain`` (1, 0 = off) adds the tangential escape term.
@@ -59,7 +53,7 @@ class ControllerOptions(BaseModel):
     )
     accel_max: float | None = Field(None, gt=0, description="bound on ‖u_i‖, m/s² (None: off)")
     safety_filter: Literal["none", "cbf"] = Field(
-        "none", description="none: APF (SPEC); cbf: CBF-QP filter instead of the APF terms"
+        "none", description="none: APF (docs/model.md); cbf: CBF-QP filter instead of the APF terms"
     )
     escape_gain: float = Field(0.0, ge=0, description="escape-term gain k_esc, 1 (0: off)")
     cbf_margin: float = Field(1.0, ge=0, description="CBF obstacle margin δ beyond ρ_j, m")
@@ -89,74 +83,11 @@ class ControllerOptions(BaseModel):
 
     @property
     def plain(self) -> bool:
-        """True when every option is off: the scenario runs exactly SPEC §1."""
+        """True when every option is off: the scenario runs exactly docs/model.md."""
         return (
             self.switching == "paper"
             and self.detection == "leader"
             and self.accel_max is None
             and self.escape_gain == 0.0
             and self.safety_filter == "none"
-        )
-
-
-@dataclass(frozen=True)
-class VariantParams:
-    """The ``[controller]`` numbers of ``B`` scenarios, batch axis first.
-
-    ``switching`` ``(B,)`` int (:data:`SWITCHING_CODES`); ``formation_aware`` and ``cbf``
-    ``(B,)`` bool; ``release_margin`` m, ``hold_time`` s, ``accel_max`` m/s² (``inf`` = off),
-    ``escape_gain`` 1, ``cbf_margin`` m, ``cbf_pair_distance`` m, ``cbf_k1`` 1/s,
-    ``cbf_k0`` 1/s², ``cbf_range`` m: ``(B,)`` float.
-    """
-
-    switching: NDArray[np.int64]
-    formation_aware: NDArray[np.bool_]
-    release_margin: Array
-    hold_time: Array
-    accel_max: Array
-    escape_gain: Array
-    cbf: NDArray[np.bool_]
-    cbf_margin: Array
-    cbf_pair_distance: Array
-    cbf_k1: Array
-    cbf_k0: Array
-    cbf_range: Array
-
-    @property
-    def plain(self) -> bool:
-        """True when every option of every member is off (plain SPEC §1)."""
-        return bool(
-            not self.switching.any()
-            and not self.formation_aware.any()
-            and np.isinf(self.accel_max).all()
-            and not self.escape_gain.any()
-            and not self.cbf.any()
-        )
-
-    @classmethod
-    def from_scenarios(cls, scenarios: Sequence[Scenario]) -> VariantParams:
-        """Stack the ``[controller]`` sections of ``scenarios`` (see the class docstring)."""
-        opts = [s.controller for s in scenarios]
-
-        def col(values: Sequence[float]) -> Array:
-            return np.array(values, dtype=np.float64)
-
-        return cls(
-            switching=np.array([SWITCHING_CODES[o.switching] for o in opts], dtype=np.int64),
-            formation_aware=np.array([o.detection == "formation-aware" for o in opts]),
-            release_margin=col([o.release_margin for o in opts]),
-            hold_time=col([o.hold_time for o in opts]),
-            accel_max=col([np.inf if o.accel_max is None else o.accel_max for o in opts]),
-            escape_gain=col([o.escape_gain for o in opts]),
-            cbf=np.array([o.safety_filter == "cbf" for o in opts]),
-            cbf_margin=col([o.cbf_margin for o in opts]),
-            cbf_pair_distance=col(
-                [
-                    s.control.d_col if o.cbf_pair_distance is None else o.cbf_pair_distance
-                    for o, s in zip(opts, scenarios, strict=True)
-                ]
-            ),
-            cbf_k1=col([o.cbf_k1 for o in opts]),
-            cbf_k0=col([o.cbf_k0 for o in opts]),
-            cbf_range=col([o.cbf_range for o in opts]),
         )

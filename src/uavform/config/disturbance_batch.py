@@ -1,7 +1,8 @@
 """The ``[disturbances]`` of a batch of scenarios as arrays, batch axis first.
 
 Contract: :meth:`DisturbanceParams.from_scenarios` returns ``None`` when no member has a
-disturbance (the batch runs plain SPEC §1); otherwise one array per option, shape ``(B,)`` or
+disturbance (the batch runs the plain model (docs/model.md)); otherwise one array per option, shape
+``(B,)`` or
 ``(B, 3)``, with an option that a member leaves out set to its *off* value (zero noise, no
 wind or drag, no delay or loss, no lag, no failure) and flagged in ``has_*`` so that a member
 draws random numbers only for what it uses. Nothing here computes physics.

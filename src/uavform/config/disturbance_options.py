@@ -3,7 +3,8 @@
 Contract: frozen, strictly validated models with a unit on every field, like the rest of
 :mod:`uavform.config.scenario`. Every sub-table is optional and absent means *off*; a scenario
 without
-``[disturbances]`` runs SPEC §1 exactly. :func:`disturbance_problems` holds the rules that read
+``[disturbances]`` runs the model of docs/model.md exactly. :func:`disturbance_problems` holds the
+rules that read
 other sections (the failed UAV must exist, the delay must fit in the run). Nothing here
 computes physics (see :mod:`uavform.disturbances`).
 """
@@ -104,7 +105,7 @@ class Disturbances(_Options):
 
     @property
     def active(self) -> bool:
-        """True when any sub-table is given (the run leaves the plain SPEC §1 path)."""
+        """True when any sub-table is given (the run leaves the plain model's path)."""
         return any(
             x is not None for x in (self.noise, self.wind, self.link, self.actuator, self.failure)
         )

@@ -1,7 +1,8 @@
 """The validated scenario model: sections, TOML load/dump and ``--set`` overrides.
 
 Contract: a :class:`Scenario` is frozen and fully validated; every field has a unit and the
-paper's default (SPEC §2), so a file names only what it changes. Anything wrong with the input
+paper's default (docs/scenario.md), so a file names only what it changes. Anything wrong with the
+input
 is reported as :class:`ScenarioError`, whose ``lines`` read
 ``error: FILE: FIELD: RULE (got VALUE)``; nothing else in the library re-checks the values.
 """
@@ -286,7 +287,8 @@ def _start_positions(lead: Leader, form: Formation) -> list[tuple[float, float, 
 
 
 class Scenario(_Section):
-    """One complete, validated scenario (SPEC §2). Frozen: derive variants with ``model_copy``."""
+    """One complete, validated scenario (docs/scenario.md). Frozen: derive variants with
+    ``model_copy``."""
 
     name: str = Field("scenario", pattern=r"^[a-z0-9-]+$")
     description: str = ""
@@ -298,7 +300,7 @@ class Scenario(_Section):
     obstacles: tuple[Obstacle, ...] = ()
     reference: Reference | None = None
     controller: ControllerOptions = ControllerOptions()  # variants beyond the paper, all off
-    disturbances: Disturbances | None = None  # issue 8: absent = SPEC §1 exactly
+    disturbances: Disturbances | None = None  # absent = the model of docs/model.md exactly
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:

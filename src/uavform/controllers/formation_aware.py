@@ -2,7 +2,7 @@
 passed the obstacles that raised it, with a hold time against chattering.
 
 Contract: :class:`FormationAwareFlag` carries the state from sample to sample for a batch
-(axis ``B`` first); :meth:`FormationAwareFlag.update` takes the leader's flag of SPEC §1 at
+(axis ``B`` first); :meth:`FormationAwareFlag.update` takes the leader's flag of docs/model.md at
 sample ``k`` and returns the flag to use. Members with ``detection = "leader"`` get the
 leader's flag back unchanged. The rule (docs/model.md, "Formation-aware detection"):
 
@@ -50,7 +50,7 @@ class FormationAwareFlag:
         """The flag at the next sample ``k`` (called once per sample, ``k = 0, 1, …``).
 
         ``positions`` m ``(B, N, 3)``; ``t`` s ``(B,)``; ``valid`` ``(B, M)``: the obstacles
-        valid in the leader's window (eq. 4); ``leader_flag`` (SPEC χ) ``(B,)``. Returns
+        valid in the leader's window (eq. 4); ``leader_flag`` (χ of docs/model.md) ``(B,)``. Returns
         ``(B,)`` bool.
         """
         P = self.params

@@ -1,6 +1,6 @@
 """The paper's controller: the reference implementation of :class:`~uavform.Controller`.
 
-Contract: :class:`PaperController` computes SPEC's model as written in docs/model.md — the
+Contract: :class:`PaperController` computes the model as written in docs/model.md — the
 reference (steps 1–3: restricted-space flag, smoothed offsets, adaptive leader speed) from
 the true state, and the command (step 4: tracking, regularised APF, inter-UAV repulsion) from
 what each UAV observes. Its options are the scenarios' ``[controller]`` sections, per batch

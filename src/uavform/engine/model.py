@@ -27,7 +27,7 @@ from uavform.controllers.contract import (
     Setup,
 )
 from uavform.disturbances.layer import DisturbanceLayer
-from uavform.engine.step_numpy import Sample
+from uavform.engine.sample import Sample
 from uavform.model.forces import exact_views, tracking_term
 from uavform.model.geometry import min_pair_distance
 from uavform.results.metrics import SampleMeasures, UavReducer, close_pairs

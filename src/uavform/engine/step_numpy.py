@@ -1,7 +1,6 @@
 """One sample of the plain model, as a pure function of the state: the per-sample reference.
 
-Contract: :class:`Sample` is what one sample of the engine computes (batch first, SI units);
-:func:`sample` computes steps 1–4 of docs/model.md ("The sample step") for the built-in
+Contract: :func:`sample` computes steps 1–4 of docs/model.md ("The sample step") for the built-in
 controller, point mass and spheres from the state — positions, velocities, leader position
 and the previous offsets O(k−1) — and :func:`advance` applies step 5. They compose
 :class:`~uavform.controllers.PaperController` and :class:`~uavform.vehicles.PointMass`
@@ -10,37 +9,19 @@ and the previous offsets O(k−1) — and :func:`advance` applies step 5. They c
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
+from uavform.controllers.paper import PaperController
+from uavform.engine.model import ReferenceModel
+from uavform.engine.sample import Sample
+from uavform.vehicles.point_mass import PointMass
+from uavform.world.spheres import Spheres
 
 __all__ = ["Sample", "advance", "sample"]
 
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class Sample:
-    """What sample ``k`` computes, batch first (SI units).
-
-    ``mode`` χ ``(B,)``; ``offset_leader`` O(k) in the leader frame and ``offset`` in the world
-    frame ``(B, N, 3)`` m; ``centre_error`` ``(B,)`` m; ``leader_velocity`` ``(B, 3)`` m/s;
-    ``command`` u ``(B, N, 3)`` m/s²; and two measures of the state: ``min_separation``
-    ``(B,)`` m (``NaN`` for fewer than two UAVs) and ``clearance`` ``(B, N)`` m (``+inf``
-    without obstacles).
-    """
-
-    mode: NDArray[np.bool_]
-    offset_leader: Array
-    offset: Array
-    centre_error: Array
-    leader_velocity: Array
-    command: Array
-    min_separation: Array
-    clearance: Array
 
 
 def sample(P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array) -> Sample:
@@ -49,10 +30,7 @@ def sample(P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array) -> Sam
     ``p`` m, ``v`` m/s: ``(B, N, 3)``; ``p_l`` m ``(B, 3)``; ``o_prev`` m, leader frame,
     ``(B, N, 3)``. Returns the :class:`Sample`.
     """
-    from uavform.controllers.paper import PaperController
-    from uavform.engine.model import ReferenceModel
     from uavform.vehicles.point_mass import PointMass
-    from uavform.world.spheres import Spheres
 
     controller = PaperController()
     model = ReferenceModel(P, Spheres.from_params(P), controller, PointMass(), 0)
@@ -65,8 +43,6 @@ def advance(
     P: BatchParams, p: Array, v: Array, p_l: Array, s: Sample
 ) -> tuple[Array, Array, Array]:
     """Step 5: the speed-bounded update to sample ``k+1``; returns ``(p, v, p_l)``."""
-    from uavform.vehicles.point_mass import PointMass
-
     vehicle = PointMass()
     vehicle.reset(P)
     step = vehicle.step(p, v, s.command, None, P.dt)

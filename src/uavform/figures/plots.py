@@ -3,7 +3,8 @@
 Contract: one function per figure, ``plot_X(run, ax=None)``. Each draws into the Axes it is
 given (or into a new :class:`matplotlib.figure.Figure` it creates) and returns the Axes; it
 never touches pyplot, never calls ``show()`` and changes no global state. :data:`FIGURES` maps
-the file stems of SPEC §3 to these functions, in that order; :func:`save_figures` writes them.
+the file stems of docs/outputs.md to these functions, in that order;
+:func:`uavform.figures.workers.save_figures` writes them.
 Distances are in m, speeds in m/s, times in s; UAV ``i`` has the same colour in every figure.
 """
 
@@ -44,7 +45,6 @@ __all__ = [
     "plot_trajectories_xy",
     "plot_velocity_error",
     "save_figure",
-    "save_figures",
     "snapshot_times",
 ]
 
@@ -487,7 +487,7 @@ def plot_clearance(run: Run, ax: Axes | None = None) -> Axes:
     return ax
 
 
-#: File stem (SPEC §3) → figure function, in SPEC order.
+#: File stem (docs/outputs.md) → figure function, in the order of docs/outputs.md.
 FIGURES: dict[str, Callable[..., Any]] = {
     "trajectories_3d": plot_trajectories_3d,
     "snapshots": plot_snapshots,
@@ -518,24 +518,3 @@ def save_figure(run: Run, stem: str, path: Path) -> Path:
     fig.savefig(path, dpi=ps.DPI, bbox_inches=tight, pad_inches=0.15)
     fig.clear()  # no pyplot registry holds it: clearing frees the artists right away
     return path
-
-
-def save_figures(
-    run: Run,
-    folder: Path,
-    progress: Callable[[int, int], None] | None = None,
-    *,
-    workers: int | None = None,
-) -> list[Path]:
-    """Write every figure of ``run`` (:func:`~uavform.figures.workers.figure_stems`) as
-    ``folder/<stem>.png`` (folder created).
-
-    ``workers`` processes draw them (default: up to 2 where ``fork`` exists, see
-    :class:`uavform.figures.workers.FigureWorkers`; 1 draws here). ``progress``, when given,
-    is called as ``progress(done, total)`` after each figure. Returns the written paths, in
-    :func:`~uavform.figures.workers.figure_stems` order. A figure that fails raises here.
-    """
-    from uavform.figures.workers import FigureWorkers
-
-    with FigureWorkers(workers) as pool:
-        return pool.draw(run, folder, progress)

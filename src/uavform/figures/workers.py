@@ -6,7 +6,7 @@ hands them the finished run, one figure per task, and returns the written paths.
 imports no matplotlib itself, so a caller that draws only through the workers never pays for
 that import on its own critical path. Where ``fork`` is unavailable (or one core only), the
 figures are drawn in the calling process. The PNG files are byte for byte those that
-:func:`uavform.figures.plots.save_figures` writes.
+:func:`save_figures` writes.
 """
 
 from __future__ import annotations
@@ -24,11 +24,18 @@ from uavform.results.run import Run
 
 T = TypeVar("T")
 
-__all__ = ["FigureWorkers", "PendingFigures", "figure_stems", "figure_worker_count"]
+__all__ = [
+    "FigureWorkers",
+    "PendingFigures",
+    "figure_stems",
+    "figure_worker_count",
+    "save_figures",
+]
 
 
 def figure_stems(run: Run) -> list[str]:
-    """The figures drawn for ``run``: those of SPEC §3 (:data:`uavform.figures.plots.FIGURES`, whose
+    """The figures drawn for ``run``: those of docs/outputs.md
+    (:data:`uavform.figures.plots.FIGURES`, whose
     captions :data:`~uavform.results.report.FIGURE_CAPTIONS` lists in the same order), then
     ``disturbances`` when ``run`` has a disturbance trace."""
     return [*FIGURE_CAPTIONS, *(["disturbances"] if run.disturbance is not None else [])]
@@ -138,3 +145,22 @@ class PendingFigures:
             if progress is not None:
                 progress(n, total)
         return self.paths
+
+
+def save_figures(
+    run: Run,
+    folder: Path,
+    progress: Callable[[int, int], None] | None = None,
+    *,
+    workers: int | None = None,
+) -> list[Path]:
+    """Write every figure of ``run`` (:func:`~uavform.figures.workers.figure_stems`) as
+    ``folder/<stem>.png`` (folder created).
+
+    ``workers`` processes draw them (default: up to 2 where ``fork`` exists, see
+    :class:`uavform.figures.workers.FigureWorkers`; 1 draws here). ``progress``, when given,
+    is called as ``progress(done, total)`` after each figure. Returns the written paths, in
+    :func:`~uavform.figures.workers.figure_stems` order. A figure that fails raises here.
+    """
+    with FigureWorkers(workers) as pool:
+        return pool.draw(run, folder, progress)

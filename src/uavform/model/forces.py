@@ -2,7 +2,7 @@
 
 Contract: pure functions on batched arrays — positions ``(B, N, 3)`` in, accelerations
 ``(B, N, 3)`` (m/s²) out; gains and distances per batch member, shape ``(B,)``; no state.
-Degenerate directions follow SPEC §1: a UAV at an obstacle centre is pushed along ``d_r``;
+Degenerate directions follow docs/model.md: a UAV at an obstacle centre is pushed along ``d_r``;
 two coincident UAVs ``i < m`` are pushed along ``+d_r`` and ``−d_r`` with ``d_im = d_min``.
 A repulsion magnitude is capped at :data:`MAX_REPULSION` so that it stays finite.
 """
@@ -120,7 +120,7 @@ def collision_term(
     ``k_col`` m⁴/s², ``d_col`` m, ``d_min`` m: ``(B,)``; ``d_r`` ``(B, 3)``; ``pair_mask``
     ``(B, N, N)`` marks the pairs (observer, source) that count. Each counted ``m ≠ i`` with
     ``d_im < d_col`` adds ``K_col (1/d_im − 1/d_col) / d_im² · n_im``; coincident UAVs are
-    pushed along ``±d_r`` with ``d_im = d_min`` (SPEC). Returns m/s², ``(B, N, 3)``; with
+    pushed along ``±d_r`` with ``d_im = d_min`` (docs/model.md). Returns m/s², ``(B, N, 3)``; with
     exact views the forces are equal and opposite pairwise and sum to zero.
     """
     n = own.shape[1]

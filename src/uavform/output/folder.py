@@ -1,4 +1,4 @@
-"""The run folder of SPEC §3, written complete or not at all.
+"""The run folder of docs/outputs.md, written complete or not at all.
 
 Contract: :func:`write_run_folder` writes every file into a temporary sibling and renames it
 into place, so a crash leaves either the old folder or the new one, never a half-written run.
@@ -21,8 +21,9 @@ import pyarrow.parquet as pq
 from uavform.config.scenario import dump_scenario
 from uavform.figures.workers import FigureWorkers
 from uavform.replay import REPLAY_FILE, write_replay
+from uavform.results.load import load_run
 from uavform.results.report import render_report
-from uavform.results.run import Run, RunFolderError, load_run
+from uavform.results.run import Run, RunFolderError
 
 __all__ = [
     "RUN_FILES",
@@ -122,20 +123,21 @@ def _swap_into_place(tmp: Path, path: Path) -> None:
 
 def write_run_folder(
     run: Run,
-    path: Path,
+    path: str | Path,
     *,
     figures: bool = True,
     replay: bool = True,
     progress: Progress | None = None,
     workers: FigureWorkers | None = None,
 ) -> Path:
-    """Write the complete run folder (SPEC §3) for ``run`` at ``path``, atomically.
+    """Write the complete run folder (docs/outputs.md) for ``run`` at ``path``, atomically.
 
     ``figures`` draws ``figures/``; ``replay`` writes ``replay.html`` (both need recorded
     samples). ``progress(done, total)`` is called as figures are drawn, by ``workers`` when
     given (start them before simulating: they load matplotlib meanwhile). Returns ``path``. Raises
     :class:`RunFolderError` (and writes nothing) when ``path`` may not be replaced.
     """
+    path = Path(path)
     check_output_folder(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))

@@ -1,4 +1,4 @@
-"""Measures of a run: the paper's Table 2 and the rest of SPEC §3.
+"""Measures of a run: the paper's Table 2 and the rest of docs/outputs.md.
 
 Contract: :func:`compute_metrics` reads a :class:`~uavform.results.run.Run` and returns a JSON-ready
 dict (SI units; ``None`` where a measure has no meaning, e.g. clearance with no obstacles).
@@ -466,7 +466,7 @@ class MetricsAccumulator:
 
 
 def compute_metrics(run: Run) -> dict[str, Any]:
-    """Every measure of SPEC §3 (plus peak accel, final separation, settle times), SI units.
+    """Every measure of docs/outputs.md (plus peak accel, final separation, settle times), SI units.
 
     Computed from the recorded samples, which must be every sample ``k = 0 … K``.
     """

@@ -3,7 +3,7 @@
 Contract: :func:`render_report` is a pure function of a :class:`~uavform.results.run.Run` and its
 metrics dict (as :func:`~uavform.results.metrics.compute_metrics` returns it) to Markdown text; it
 writes nothing and needs no plotting library. Values are SI; the figures are linked as
-``figures/<stem>.png`` relative to the run folder (SPEC §3).
+``figures/<stem>.png`` relative to the run folder (docs/outputs.md).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ if TYPE_CHECKING:
 
 __all__ = ["FIGURE_CAPTIONS", "format_value", "render_report"]
 
-#: File stem of each figure (SPEC §3 order) → title and what to look at in it.
+#: File stem of each figure (docs/outputs.md order) → title and what to look at in it.
 FIGURE_CAPTIONS: dict[str, tuple[str, str]] = {
     "trajectories_3d": (
         "3-D trajectories (paper Fig. 2)",
@@ -234,7 +234,7 @@ def render_report(run: Run, metrics: Mapping[str, Any], *, figures: bool = True)
         out += ["", "## Figures", ""]
         for stem, (title, caption) in FIGURE_CAPTIONS.items():
             out += [f"### {title}", "", f"![{title}](figures/{stem}.png)", "", caption, ""]
-        if run.disturbance is not None:  # issue 8
+        if run.disturbance is not None:
             title, caption = DISTURBANCE_CAPTION
             out += [f"### {title}", "", f"![{title}](figures/disturbances.png)", "", caption, ""]
     return "\n".join(out).rstrip("\n") + "\n"

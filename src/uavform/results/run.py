@@ -1,7 +1,7 @@
 """The :class:`Run` result: recorded arrays of one scenario, with save and load.
 
 Contract: arrays put time first and the UAV axis next, ``(K+1, N, 3)``; SI units. ``save``
-writes a complete run folder (SPEC §3) atomically; :func:`load_run` reads back exactly what
+writes a complete run folder (docs/outputs.md) atomically; :func:`load_run` reads back exactly what
 was recorded (float64 through Parquet is lossless).
 """
 
@@ -9,22 +9,20 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
-from uavform.config.scenario import Scenario, ScenarioError, load_scenario
+from uavform.config.scenario import Scenario
 from uavform.disturbances.record import TRACE_COLUMNS, DisturbanceTrace
 
-__all__ = ["TRAJECTORY_COLUMNS", "Run", "RunFolderError", "load_run"]
+__all__ = ["TRAJECTORY_COLUMNS", "Run", "RunFolderError"]
 
 Array = NDArray[np.float64]
 
-#: The columns of ``trajectory.parquet``, in order (SPEC §3).
+#: The columns of ``trajectory.parquet``, in order (docs/outputs.md).
 TRAJECTORY_COLUMNS: tuple[str, ...] = (
     "step", "t", "uav",
     "x", "y", "z",
@@ -97,29 +95,18 @@ class Run:
         return self.leader_position[:, None, :] + self.offset
 
     def metrics(self) -> dict[str, Any]:
-        """The measures of SPEC §3 (and more), as JSON-ready values; see
+        """The measures of docs/outputs.md (and more), as JSON-ready values; see
         :mod:`uavform.results.metrics`."""
-        if self.summary is not None:
-            copy: dict[str, Any] = json.loads(json.dumps(self.summary))  # the caller may edit it
-            return copy
-        from uavform.results.metrics import compute_metrics
-
-        return compute_metrics(self)
-
-    def save(self, folder: str | Path, *, figures: bool = True, replay: bool = True) -> Path:
-        """Write the complete run folder (SPEC §3) atomically; returns its path.
-
-        ``figures`` and ``replay`` choose whether ``figures/`` and ``replay.html`` are written.
-
-        An existing uavform run at ``folder`` is replaced; any other existing non-empty folder
-        raises :class:`RunFolderError` and is left untouched.
-        """
-        from uavform.output.folder import write_run_folder
-
-        return write_run_folder(self, Path(folder), figures=figures, replay=replay)
+        if self.summary is None:
+            raise ValueError(
+                "this Run carries no measures: compute them with "
+                "uavform.results.metrics.compute_metrics(run)"
+            )
+        copy: dict[str, Any] = json.loads(json.dumps(self.summary))  # the caller may edit it
+        return copy
 
     def to_table(self) -> pa.Table:
-        """The trajectory as a long table, one row per sample and UAV (SPEC §3 columns)."""
+        """The trajectory as a long table, one row per sample and UAV (docs/outputs.md columns)."""
         n_t, n = self.position.shape[:2]
 
         def rep(a: NDArray[Any]) -> NDArray[Any]:  # per-sample value → one per row
@@ -239,30 +226,3 @@ def _trace(table: pa.Table, n_t: int, n: int) -> DisturbanceTrace | None:
         raise RunFolderError(f"trajectory.parquet lacks disturbance columns {missing}")
     col = {c: table.column(c).to_numpy() for c in TRACE_COLUMNS}
     return DisturbanceTrace.from_columns(col, n_t, n)
-
-
-def load_run(folder: str | Path) -> Run:
-    """Read a run folder written by :meth:`Run.save`: the exact recorded arrays and scenario.
-
-    Raises :class:`RunFolderError` when ``folder`` is not a readable uavform run.
-    """
-    folder = Path(folder)
-    scen, traj = folder / "scenario.toml", folder / "trajectory.parquet"
-    if not (scen.is_file() and traj.is_file()):
-        raise RunFolderError(
-            f"{folder}: not a uavform run (needs scenario.toml and trajectory.parquet)"
-        )
-    try:
-        scenario = load_scenario(scen)
-    except ScenarioError as exc:
-        raise RunFolderError(str(exc)) from None
-    try:
-        table = pq.read_table(traj)
-    except (OSError, pa.ArrowException) as exc:
-        raise RunFolderError(f"{traj}: cannot read: {exc}") from None
-    metrics_file = folder / "metrics.json"
-    try:
-        summary = json.loads(metrics_file.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        summary = None  # metrics.json is derived: recompute it from the samples
-    return Run.from_table(table, scenario, summary)

@@ -1,6 +1,6 @@
 """What counts as a successful run, and the Wilson interval of a success rate.
 
-Contract: :func:`judge` reads a run's metrics (SPEC §3) and the bounds of its scenario and
+Contract: :func:`judge` reads a run's metrics (docs/outputs.md) and the bounds of its scenario and
 returns one boolean per criterion of :data:`CRITERIA`; the progress bar and ``sweep-report``
 use the same function, so they never disagree.
 """

@@ -1,4 +1,4 @@
-"""The whole run of SPEC §1 as one compiled loop per member (the fast path of ``numba``).
+"""The whole run of docs/model.md as one compiled loop per member (the fast path of ``numba``).
 
 Contract: :func:`run_fused` gives what :func:`uavform.engine.loop.run_batch` gives — the recorded
 samples and the measures of every sample — for batches whose members all use all pairs
@@ -189,7 +189,7 @@ def _member(
     r_p: Array, r_v: Array, r_u: Array, r_o: Array, r_pl: Array, r_vl: Array, r_mode: Mask,
     r_ec: Array,
 ) -> None:  # fmt: skip
-    """Samples ``k_lo … k_hi−1`` (those up to ``K_b``) of member ``b``: SPEC §1 steps 1–5
+    """Samples ``k_lo … k_hi−1`` (those up to ``K_b``) of member ``b``: docs/model.md steps 1–5
     as :mod:`uavform.engine.numba.step` computes them, the measures, and the recording."""
     one = np.full(1, b, dtype=np.int64)
     d0, d1, d2 = frame[b, 0, 0], frame[b, 0, 1], frame[b, 0, 2]

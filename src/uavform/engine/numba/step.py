@@ -1,8 +1,8 @@
-"""One sample of SPEC §1 for a batch, as compiled numba kernels (the ``numba`` backend).
+"""One sample of docs/model.md for a batch, as compiled numba kernels (the ``numba`` backend).
 
 Contract: the interface and the numbers of :mod:`uavform.engine.step_numpy` — :func:`sample`
 computes
-steps 1–4 and returns the same :class:`~uavform.engine.step_numpy.Sample`, :func:`advance` applies
+steps 1–4 and returns the same :class:`~uavform.engine.sample.Sample`, :func:`advance` applies
 step 5 — with the batch axis first and the masks of :class:`~uavform.config.batch.BatchParams`
 honoured. Fused scalar loops (:mod:`uavform.engine.numba.terms`) replace the reference's
 ``(B, N, M, 3)`` and ``(B, N, N, 3)`` temporaries and reproduce its rounding, so a run gives
@@ -56,7 +56,7 @@ from uavform.engine.numba.kernels import (
 from uavform.engine.numba.neighbours import Grid
 from uavform.engine.numba.obstacle_tree import Tree, obstacle_tree
 from uavform.engine.numba.terms import N_SCALARS
-from uavform.engine.step_numpy import Sample
+from uavform.engine.sample import Sample
 from uavform.model.leader import leader_speed
 
 __all__ = ["ALL_PAIRS_OBSTACLES", "ALL_PAIRS_UAVS", "Sample", "Search", "advance", "sample"]
@@ -329,7 +329,7 @@ def _plan(prep: _Prepared, search: Search) -> _Plan:
 def sample(
     P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array, *, search: Search = "auto"
 ) -> Sample:
-    """Steps 1–4 of SPEC §1 at one sample; as :func:`uavform.engine.step_numpy.sample`.
+    """Steps 1–4 of docs/model.md at one sample; as :func:`uavform.engine.step_numpy.sample`.
 
     ``p`` m, ``v`` m/s: ``(B, N, 3)``; ``p_l`` m ``(B, 3)``; ``o_prev`` = O(k−1), m, leader
     frame, ``(B, N, 3)``. ``search`` picks the neighbour search: ``"auto"`` (all pairs up to
@@ -374,7 +374,8 @@ def sample(
 def advance(
     P: BatchParams, p: Array, v: Array, p_l: Array, s: Sample
 ) -> tuple[Array, Array, Array]:
-    """Step 5 of SPEC §1: the speed-bounded update to sample ``k+1``; returns ``(p, v, p_l)``."""
+    """Step 5 of docs/model.md: the speed-bounded update to sample ``k+1``; returns ``(p, v,
+    p_l)``."""
     prep = _prepare(P)
     p, v, p_l = _f64(p), _f64(v), _f64(p_l)
     p_out, v_out, pl_out = np.empty_like(p), np.empty_like(v), np.empty_like(p_l)

@@ -1,4 +1,4 @@
-"""Scalar building blocks of SPEC §1 for the compiled backend, in numpy's rounding order.
+"""Scalar building blocks of docs/model.md for the compiled backend, in numpy's rounding order.
 
 Contract: numba-compiled functions on scalars and on single batch members ``b`` of the
 batch-first arrays of :mod:`uavform.engine.step_numpy`. They reproduce the reference terms of
@@ -131,7 +131,7 @@ def references(
     o_world: Array,
     e_c: Array,
 ) -> None:
-    """Steps 1–3 of SPEC §1 up to the leader speed for members ``lo … hi−1``: writes ``chi``,
+    """Steps 1–3 of docs/model.md up to the leader speed for members ``lo … hi−1``: writes ``chi``,
     ``o_leader`` (O(k), leader frame), ``o_world`` (world frame, m) and ``e_c`` (m).
 
     Arrays are indexed in place, never aliased or sliced in the loop: each new array
@@ -348,7 +348,7 @@ def clip_update(
     p_out: Array,
     v_out: Array,
 ) -> None:
-    """Step 5 of SPEC §1 for UAVs ``i_lo … i_hi−1`` of members ``b_lo … b_hi−1``:
+    """Step 5 of docs/model.md for UAVs ``i_lo … i_hi−1`` of members ``b_lo … b_hi−1``:
     ``w = v + u Δt``, speed clipped to ``[v_min, v_max]`` (``v_min d_f`` where ``w = 0``),
     then ``p + v Δt``."""
     for b in range(b_lo, b_hi):
