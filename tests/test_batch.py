@@ -110,3 +110,13 @@ def test_bad_options_are_refused() -> None:
         simulate(sc, record_every=0)
     with pytest.raises(ValueError, match="backend"):
         simulate(sc, backend="cuda")  # type: ignore[arg-type]
+
+
+def test_simulate_batch_is_public_api() -> None:
+    assert "simulate_batch" in uavform.__all__
+    namespace: dict[str, object] = {}
+    exec("from uavform import *", namespace)  # what `import *` users get
+    assert namespace["simulate_batch"] is simulate_batch
+    scs = [uavform.load_scenario("open-field", {"simulation.duration": 1.0})] * 2
+    runs = uavform.simulate_batch(scs, metrics_only=True, backend="numpy")
+    assert [r.scenario for r in runs] == scs

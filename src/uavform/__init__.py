@@ -7,7 +7,7 @@ field, keeps UAVs apart and bounds speed (SPEC §1). Importing the package does 
 
 from uavform.compare import VARIANTS, compare_scenario
 from uavform.controller_options import ControllerOptions
-from uavform.engine import simulate
+from uavform.engine import simulate, simulate_batch
 from uavform.run import Run, RunFolderError, load_run
 from uavform.scenario import (
     Scenario,
@@ -33,4 +33,5 @@ __all__ = [
     "load_run",
     "load_scenario",
     "simulate",
+    "simulate_batch",
 ]
