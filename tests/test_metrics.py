@@ -9,6 +9,9 @@ import pytest
 
 from uavform import Run, Scenario
 from uavform.metrics import (
+    SETTLE_TOL,
+    MetricsAccumulator,
+    SampleMeasures,
     clearance_series,
     compute_metrics,
     mode_windows,
@@ -199,9 +202,10 @@ def test_recovery_time_and_chattering_by_hand() -> None:
     assert m["mode_switches"] == 4
     # switches at k = 1, 2, 5, 7: gaps 0.5 s (not < 0.5), 1.5 s, 1.0 s → none chatter
     assert m["chattering_switches"] == 0
-    # window 1 ends at k=2 with error 0.5 < 1 → 0 s; window 2 ends at k=7 (error 3), error
-    # first below 1 m at k=10 (0.9; 1.0 is not below) → 1.5 s
-    assert m["recovery_times"] == [0.0, 1.5]
+    # window 1 ends at k=2 with error 0.5 < 1, but it is 2.0 at k=3 before the next window
+    # (k=5): below 1 m for good from k=4 → 1.0 s; window 2 ends at k=7 (error 3), below 1 m
+    # for good from k=10 (0.9; 1.0 is not below) to the end → 1.5 s
+    assert m["recovery_times"] == [1.0, 1.5]
     assert m["recovery_time_max"] == 1.5
 
 
@@ -218,6 +222,102 @@ def test_chattering_and_unrecovered_windows() -> None:
     # the first window's recovery is cut by the second window; the second never recovers
     assert m["recovery_times"] == [None, None]
     assert m["recovery_time_max"] is None
+
+
+def _recoveries(mode: list[int], errors: list[float], dt: float = 0.5) -> list[float | None]:
+    n_t = len(mode)
+    pos = np.zeros((n_t, 1, 3))
+    pos[:, 0, 1] = errors  # the position error, from a zero offset
+    sc = _long_scenario(1, n_t - 1, dt=dt)
+    run = _run(sc, pos, mode=np.array(mode, dtype=bool), leader_velocity=np.zeros((n_t, 3)),
+               velocity=np.zeros((n_t, 1, 3)))  # fmt: skip
+    return list(compute_metrics(run)["recovery_times"])
+
+
+@pytest.mark.parametrize(
+    ("errors", "expected"),
+    [
+        # below 1 m at k=3 only, then 2.0 again; below for good from k=5 → (5 − 2) · 0.5 s
+        ([0, 1, 3.0, 0.5, 2.0, 0.4, 0.3, 0.2], [1.5]),
+        # the dip at k=3 is the only sample below 1 m before the run ends
+        ([0, 1, 3.0, 0.5, 2.0, 2.0, 2.0, 2.0], [None]),
+        # settled from k=3 but above 1 m again at the last sample
+        ([0, 1, 3.0, 0.5, 0.5, 0.5, 0.5, 1.5], [None]),
+        # below 1 m from the window's end to the end of the run
+        ([0, 1, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5], [0.0]),
+    ],
+    ids=["dip-then-settle", "dip-only", "rises-at-the-end", "at-once"],
+)
+def test_a_dip_below_one_metre_is_no_recovery(errors: list[float], expected: list) -> None:
+    # one window: on at k=1, off at k=2; the errors at k=0, 1 do not matter
+    assert _recoveries([0, 1, 0, 0, 0, 0, 0, 0], errors) == expected
+
+
+def test_recovery_ends_where_the_next_window_begins() -> None:
+    mode = [0, 1, 0, 0, 0, 1, 0, 0]  # windows end at k=2 and k=6; the second begins at k=5
+    # settled from k=4 to k=4 (k=5 is the next window: its error does not count)
+    assert _recoveries(mode, [0, 0, 3.0, 2.0, 0.5, 5.0, 0.5, 0.5]) == [1.0, 0.0]
+    # still off the slots at k=4, the last sample before the next window
+    assert _recoveries(mode, [0, 0, 3.0, 0.5, 2.0, 0.0, 0.5, 0.5]) == [None, 0.0]
+
+
+def _brute_recoveries(mode: np.ndarray, errors: np.ndarray, dt: float) -> list[float | None]:
+    """The definition of docs/model.md written out directly, for one member."""
+    out: list[float | None] = []
+    k_end = len(mode)
+    offs = [k for k in range(1, k_end) if mode[k - 1] and not mode[k]]
+    for k_off in offs:
+        nxt = next((k for k in range(k_off, k_end) if mode[k]), k_end)
+        span = range(k_off, nxt)
+        above = [k for k in span if not errors[k] < SETTLE_TOL]
+        if not above:
+            out.append(0.0)
+        elif above[-1] == nxt - 1:
+            out.append(None)
+        else:
+            out.append((above[-1] + 1 - k_off) * dt)
+    return out
+
+
+def _measures(mode: np.ndarray, err: np.ndarray) -> SampleMeasures:
+    """Per-sample measures ``(T, B)`` carrying ``mode`` and ``err`` (the rest neutral)."""
+    zero = np.zeros(mode.shape)
+    count = np.zeros(mode.shape, dtype=np.int64)
+    return SampleMeasures(
+        accel_sum=zero, accel_max=zero, speed_min=zero, speed_max=zero, pos_err_max=err,
+        vel_err_max=zero, clearance_min=zero, contacts=count, min_separation=zero,
+        violations=count, stalls=count, mode=mode,
+    )  # fmt: skip
+
+
+def test_recoveries_do_not_depend_on_how_the_samples_are_chunked() -> None:
+    # the numpy path feeds one sample at a time, the fused path the whole run in one chunk
+    b, k_max = 5, 120
+    seen: list[float | None] = []
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        steps_each = rng.integers(60, k_max + 1, b)
+        steps_each[0] = k_max
+        dt = rng.choice([0.01, 0.1, 0.5], b)
+        mode = np.zeros((k_max + 1, b), dtype=bool)
+        for col in range(b):  # a few windows of random length
+            for on in rng.integers(0, k_max, 4):
+                mode[on : on + rng.integers(1, 15), col] = True
+        err = np.where(rng.random((k_max + 1, b)) < 0.15, 1.5, 0.3)
+        err[rng.random((k_max + 1, b)) < 0.02] = np.nan
+        results = []
+        for chunk in (1, 7, k_max + 1):
+            acc = MetricsAccumulator(dt, steps_each, np.ones((b, 1), dtype=bool))
+            for k0 in range(0, k_max + 1, chunk):
+                acc.update(k0, _measures(mode[k0 : k0 + chunk], err[k0 : k0 + chunk]))
+            results.append([acc.result(col)["recovery_times"] for col in range(b)])
+        assert results[0] == results[1] == results[2], seed
+        for col in range(b):
+            kb = int(steps_each[col]) + 1
+            want = _brute_recoveries(mode[:kb, col], err[:kb, col], float(dt[col]))
+            assert results[0][col] == pytest.approx(want, rel=1e-12), (seed, col)
+            seen += want
+    assert None in seen and 0.0 in seen and any(r is not None and r > 0 for r in seen)
 
 
 def test_a_stall_is_counted_once_when_it_lasts_half_a_second() -> None:

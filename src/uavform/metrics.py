@@ -54,7 +54,7 @@ METRIC_DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "single_file_windows": ("Single-file windows [t_on, t_off]", "s"),
     "mode_switches": ("Formation mode switches", "count"),
     "chattering_switches": ("Mode switches < 0.5 s after the previous one", "count"),
-    "recovery_times": ("Per window: end → every position error < 1 m", "s"),
+    "recovery_times": ("Per window: end → every position error stays < 1 m", "s"),
     "recovery_time_max": ("Longest recovery after a single-file window", "s"),
     "stalls": ("Stalls: ≥ 0.5 s with ‖u‖ ≤ 0.1‖F_track‖ and error ≥ 1 m", "count"),
     "max_position_error": ("Maximum position tracking error", "m"),
@@ -315,7 +315,10 @@ class MetricsAccumulator:
         self.prev_mode = np.zeros(b, dtype=bool)
         self.window_on: list[int | None] = [None] * b
         self.windows: list[list[list[float]]] = [[] for _ in range(b)]
-        self.recover_from = np.full(b, -1, dtype=np.int64)  # end of the last window, pending
+        # t_off sample of the window whose recovery is pending (-1: none), and the last sample
+        # since then with a position error of at least SETTLE_TOL (t_off - 1: none yet)
+        self.recover_from = np.full(b, -1, dtype=np.int64)
+        self.last_off_slot = np.full(b, -1, dtype=np.int64)
         self.recoveries: list[list[float | None]] = [[] for _ in range(b)]
         self.pos_max = np.full(b, -np.inf)
         self.vel_max = np.full(b, -np.inf)
@@ -367,7 +370,13 @@ class MetricsAccumulator:
         live: NDArray[np.bool_],
         in_slot: NDArray[np.bool_],
     ) -> None:
-        """Mode share, switches, chattering, windows and recoveries; all ``(T, B)``."""
+        """Mode share, switches, chattering, windows and recoveries; all ``(T, B)``.
+
+        ``in_slot``: every position error of the member below :data:`SETTLE_TOL` at the sample.
+        A recovery stays pending from a window's end until the next window begins (or the run
+        ends), since errors may rise again after a first dip below the tolerance; meanwhile
+        only the last sample off the slots is kept (see :meth:`_recovery`).
+        """
         if k[0] == 0:  # the first sample has no predecessor: starting in single file is no switch
             self.prev_mode = mode[0].copy()
             for b in np.flatnonzero(mode[0]):
@@ -376,29 +385,31 @@ class MetricsAccumulator:
         prev = np.concatenate((self.prev_mode[None, :], mode))
         changed = (prev[1:] != prev[:-1]) & live
         self.switches += np.count_nonzero(changed, axis=0)
-        busy = np.flatnonzero(changed.any(axis=0) | (self.recover_from >= 0))
-        # member-major copies of the busy columns: rows that end a pending recovery (edge rows
-        # aside) and the edges
-        back_ok = np.ascontiguousarray((in_slot & live & ~mode)[:, busy].T)
+        off_slot = live & ~in_slot
+        edged = changed.any(axis=0)
+        calm = np.flatnonzero(~edged & (self.recover_from >= 0))  # pending, no edge: vectorised
+        if calm.size:
+            last = np.where(off_slot[:, calm], k[:, None], -1).max(axis=0)
+            self.last_off_slot[calm] = np.maximum(self.last_off_slot[calm], last)
+        busy = np.flatnonzero(edged)
+        # member-major copies of the busy columns: the edges and the samples off the slots
         edges = np.ascontiguousarray(changed[:, busy].T)
+        off = np.ascontiguousarray(off_slot[:, busy].T)
         t_len = len(k)
-        for col, b in enumerate(busy):  # members with an edge or a pending recovery: few
-            dt = float(self.dt[b])
+        for col, b in enumerate(busy):  # members with an edge in this chunk: few
             start = 0
             for row in [*np.flatnonzero(edges[col]).tolist(), t_len]:
                 if self.recover_from[b] >= 0 and row > start:
-                    hits = np.flatnonzero(back_ok[col, start:row])
+                    hits = np.flatnonzero(off[col, start:row])
                     if hits.size:
-                        kk = int(k[start + hits[0]])
-                        self.recoveries[b].append((kk - int(self.recover_from[b])) * dt)
-                        self.recover_from[b] = -1
+                        self.last_off_slot[b] = int(k[start + hits[-1]])
                 if row == t_len:
                     break
-                self._edge(int(b), int(k[row]), bool(mode[row, b]), bool(in_slot[row, b]))
+                self._edge(int(b), int(k[row]), bool(mode[row, b]), bool(off[col, row]))
                 start = row + 1
         self.prev_mode = mode[-1].copy()
 
-    def _edge(self, b: int, kk: int, on: bool, in_slot: bool) -> None:
+    def _edge(self, b: int, kk: int, on: bool, off_slot: bool) -> None:
         """Member ``b`` switches at sample ``kk`` into single file (``on``) or out of it."""
         dt = float(self.dt[b])
         if self.last_switch[b] >= 0 and (kk - self.last_switch[b]) * dt < CHATTER_GAP:
@@ -406,17 +417,24 @@ class MetricsAccumulator:
         self.last_switch[b] = kk
         if on:
             self.window_on[b] = kk
-            if self.recover_from[b] >= 0:  # the next window began first
-                self.recoveries[b].append(None)
+            if self.recover_from[b] >= 0:  # the pending recovery's span ends here
+                self.recoveries[b].append(self._recovery(b, kk))
                 self.recover_from[b] = -1
             return
         on_at = self.window_on[b]
         self.windows[b].append([on_at * dt, kk * dt])  # type: ignore[operator]
         self.window_on[b] = None
-        if in_slot:
-            self.recoveries[b].append(0.0)
-        else:
-            self.recover_from[b] = kk
+        self.recover_from[b] = kk
+        self.last_off_slot[b] = kk if off_slot else kk - 1
+
+    def _recovery(self, b: int, end: int) -> float | None:
+        """The pending recovery of member ``b`` over the samples ``t_off … end−1``, s: from
+        ``t_off`` to the sample after the last one off the slots, ``None`` when that last one
+        is ``end − 1`` (the errors had not settled for good when the span ended)."""
+        last = int(self.last_off_slot[b])
+        if last == end - 1:
+            return None
+        return (last + 1 - int(self.recover_from[b])) * float(self.dt[b])
 
     def result(self, b: int) -> dict[str, Any]:
         """The measures of member ``b`` once its last sample ``K_b`` has been added."""
@@ -425,8 +443,8 @@ class MetricsAccumulator:
         if self.window_on[b] is not None:
             windows.append([self.window_on[b] * dt, kb * dt])  # type: ignore[operator]
         recoveries = list(self.recoveries[b])
-        if self.recover_from[b] >= 0:  # still off its slots when the run ended
-            recoveries.append(None)
+        if self.recover_from[b] >= 0:  # the span of the last window's recovery ends with the run
+            recoveries.append(self._recovery(b, kb + 1))
         done = [r for r in recoveries if r is not None]
         sf = self.single_file[b] / (kb + 1)
 
