@@ -12,10 +12,12 @@ import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 import pytest
 
+import uavform
 import uavform.sweep.engines as engines
 from uavform import ScenarioError, load_scenario, simulate
 from uavform.cli import main
 from uavform.metrics import METRIC_DESCRIPTIONS
+from uavform.provenance import PAPER_CONTROLLER, PROVENANCE_KEYS, source_revision
 from uavform.sweep.commands import sweep as sweep_command
 from uavform.sweep.criteria import judge, wilson
 from uavform.sweep.engines import MAX_ATTEMPTS, Batch, InlineEngine
@@ -143,6 +145,33 @@ def test_a_failing_run_is_recorded_and_the_rest_go_on(
     again = _run(plan, db)  # failed runs are tried again
     assert (again.tally.skipped, again.tally.done) == (6 - len(bad), len(bad))
     assert {r["status"] for r in read_runs(db)} == {"done"}
+
+
+def test_rows_record_what_computed_them(plan: SweepPlan, tmp_path: Path) -> None:
+    db = tmp_path / "r.sqlite"
+    _run(plan, db)
+    for row in read_runs(db):
+        assert row["uavform_version"] == uavform.__version__
+        assert row["source_revision"] == source_revision()
+        assert row["backend"] == "numpy"  # what _run asks for, and a plain scenario gets
+        assert row["controller"] == PAPER_CONTROLLER
+
+
+def test_a_database_without_provenance_columns_opens_and_resumes(
+    plan: SweepPlan, tmp_path: Path
+) -> None:
+    db = tmp_path / "r.sqlite"
+    _run(plan, db)
+    first = _metrics(db)
+    with sqlite3.connect(db) as conn:  # as a database made before the columns existed
+        conn.execute("DELETE FROM runs WHERE run_index >= 4")
+        for key in PROVENANCE_KEYS:
+            conn.execute(f'ALTER TABLE runs DROP COLUMN "{key}"')
+    again = _run(plan, db)
+    assert (again.tally.skipped, again.tally.done) == (4, 2)
+    assert _metrics(db) == first
+    rows = read_runs(db)
+    assert [r["backend"] for r in rows] == [None] * 4 + ["numpy"] * 2
 
 
 class _Flaky(InlineEngine):

@@ -25,6 +25,7 @@ from uavform.forces import tracking_term
 from uavform.geometry import offsets_to_world
 from uavform.metrics import MetricsAccumulator, SampleMeasures, UavReducer, close_pairs
 from uavform.params import BatchParams
+from uavform.provenance import PAPER_CONTROLLER, run_provenance
 from uavform.run import Run
 from uavform.scenario import Scenario
 from uavform.step_numpy import Sample
@@ -73,6 +74,8 @@ class Recording:
     arrays ``(S, B, 3)``, ``mode`` (χ) and ``centre_error`` (m) ``(S, B)``. Units SI. ``every``
     is the recording stride; ``metrics`` holds the measures of every sample.
     ``disturbance`` holds what a disturbed batch records beside the true state (else ``None``).
+    ``backend`` names the backend that computed the samples (``"numpy"`` or ``"numba"``),
+    which is ``"numpy"`` for a batch the compiled kernels do not implement, whatever was asked.
     """
 
     steps: NDArray[np.int64]
@@ -87,6 +90,7 @@ class Recording:
     centre_error: Array
     metrics: MetricsAccumulator
     disturbance: Disturbed | None = None
+    backend: str = "numpy"
 
 
 def _recorded_steps(params: BatchParams, every: int, record: bool) -> NDArray[np.int64]:
@@ -159,6 +163,7 @@ def run_batch(
         centre_error=np.empty((S, B)),
         metrics=MetricsAccumulator(P.dt, P.steps_each, P.uav_mask),
         disturbance=dist,
+        backend="numba" if step.__name__ == BACKENDS["numba"] else "numpy",
     )
     fused = importlib.import_module("uavform.fused") if step.__name__ == BACKENDS["numba"] else None
     if fused is not None and fused.fits(P):  # the whole run in one compiled loop
@@ -206,8 +211,12 @@ def run_batch(
     return rec
 
 
-def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[Run]:
-    """Split a batch recording into one :class:`Run` per scenario (contiguous copies)."""
+def runs_from_recording(
+    rec: Recording, scenarios: Sequence[Scenario], controller_name: str = PAPER_CONTROLLER
+) -> list[Run]:
+    """Split a batch recording into one :class:`Run` per scenario (contiguous copies), each
+    with its provenance (see :func:`uavform.provenance.run_provenance`)."""
+    provenance = run_provenance(rec.backend, controller_name)
     out = []
     for b, sc in enumerate(scenarios):
         kb, n = sc.steps, sc.formation.count
@@ -240,6 +249,7 @@ def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[R
                 step=steps,
                 summary=summary,
                 disturbance=None if dist is None else dist.rec.pick(take, b, n),
+                provenance=dict(provenance),
             )
         )
     return out
@@ -252,6 +262,7 @@ def simulate_batch(
     record_every: int = 1,
     metrics_only: bool = False,
     backend: Backend = "auto",
+    controller_name: str = PAPER_CONTROLLER,
 ) -> list[Run]:
     """Simulate many scenarios in one vectorised pass along the batch axis.
 
@@ -262,7 +273,8 @@ def simulate_batch(
     and 32 obstacles, per-sample kernels with neighbour grids beyond) or ``"auto"`` (numba
     when installed, numpy otherwise). Batches with ``[controller]`` variants or
     ``[disturbances]`` take the numpy path whatever is asked: only it implements them.
-    Returns one :class:`Run` per scenario, in order.
+    ``controller_name`` is recorded in each run's provenance (``Run.provenance``, with the
+    backend that actually ran). Returns one :class:`Run` per scenario, in order.
     """
     scenarios = list(scenarios)
     if not scenarios:
@@ -274,7 +286,7 @@ def simulate_batch(
         record=not metrics_only,
         backend=backend,
     )
-    return runs_from_recording(rec, scenarios)
+    return runs_from_recording(rec, scenarios, controller_name)
 
 
 def simulate(
@@ -284,6 +296,7 @@ def simulate(
     record_every: int = 1,
     metrics_only: bool = False,
     backend: Backend = "auto",
+    controller_name: str = PAPER_CONTROLLER,
 ) -> Run:
     """Simulate one scenario (a batch of one) and return its :class:`~uavform.run.Run`.
 
@@ -292,5 +305,5 @@ def simulate(
     """
     return simulate_batch(
         [scenario], progress, record_every=record_every, metrics_only=metrics_only,
-        backend=backend,
+        backend=backend, controller_name=controller_name,
     )[0]  # fmt: skip

@@ -92,7 +92,8 @@ def _write_derived(
     while this process writes the page and the report."""
     figures = figures and len(run.t) > 0  # a metrics-only run has no samples to draw
     metrics = run.metrics()
-    _write_json(folder / "metrics.json", metrics)
+    provenance = {} if run.provenance is None else {"provenance": run.provenance}
+    _write_json(folder / "metrics.json", {**metrics, **provenance})
     with contextlib.ExitStack() as stack:
         # the workers (which hold matplotlib for the colours) draw and write the page while
         # this process writes the report

@@ -60,6 +60,9 @@ class Run:
             them (``None``: :meth:`metrics` computes them from the recorded arrays).
         disturbance: what the controllers saw and what acted on the UAVs, for a scenario with
             ``[disturbances]`` (``None`` otherwise); written as extra Parquet columns.
+        provenance: what produced the run (uavform version, source revision, backend,
+            controller; see :mod:`uavform.provenance`), written into ``metrics.json`` under
+            ``provenance``; ``None`` when unknown (a run built by hand, an older folder).
     """
 
     scenario: Scenario
@@ -75,6 +78,7 @@ class Run:
     step: NDArray[np.int64] = field(default=None)  # type: ignore[arg-type]
     summary: dict[str, Any] | None = None
     disturbance: DisturbanceTrace | None = None
+    provenance: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if self.step is None:
@@ -149,7 +153,11 @@ class Run:
 
     @classmethod
     def from_table(
-        cls, table: pa.Table, scenario: Scenario, summary: dict[str, Any] | None = None
+        cls,
+        table: pa.Table,
+        scenario: Scenario,
+        summary: dict[str, Any] | None = None,
+        provenance: dict[str, Any] | None = None,
     ) -> Run:
         """Inverse of :meth:`to_table`. Raises :class:`RunFolderError` on a malformed table."""
         missing = [c for c in TRAJECTORY_COLUMNS if c not in table.column_names]
@@ -182,6 +190,7 @@ class Run:
             centre_error=np.ascontiguousarray(col["e_c"][::n], dtype=np.float64),
             summary=summary,
             disturbance=_trace(table, n_t, n),
+            provenance=provenance,
         )
 
 
@@ -221,4 +230,8 @@ def load_run(folder: str | Path) -> Run:
         summary = json.loads(metrics_file.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         summary = None  # metrics.json is derived: recompute it from the samples
-    return Run.from_table(table, scenario, summary)
+    provenance = None
+    if isinstance(summary, dict):  # what produced the run, kept apart from the measures
+        found = summary.pop("provenance", None)
+        provenance = found if isinstance(found, dict) else None
+    return Run.from_table(table, scenario, summary, provenance)

@@ -27,6 +27,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from uavform.engine import simulate_batch
+from uavform.provenance import run_provenance
 from uavform.scenario import Scenario
 from uavform.sweep.store import Outcome
 
@@ -66,7 +67,15 @@ def _simulate(run_ids: Sequence[str], scenarios: Sequence[Scenario], backend: st
     t0 = time.perf_counter()
     runs = simulate_batch(scenarios, metrics_only=True, backend=backend)  # type: ignore[arg-type]
     wall = (time.perf_counter() - t0) / len(runs)
-    return [Outcome(i, "done", r.metrics(), None, wall) for i, r in zip(run_ids, runs, strict=True)]
+    return [
+        Outcome(i, "done", r.metrics(), None, wall, r.provenance)
+        for i, r in zip(run_ids, runs, strict=True)
+    ]
+
+
+def _failed(run_id: str, exc: BaseException) -> Outcome:
+    """A run that raised: the code that tried it is known, no backend ran it to the end."""
+    return Outcome(run_id, "failed", None, _error(exc), 0.0, run_provenance(None, None))
 
 
 def _one_thread() -> None:
@@ -99,19 +108,19 @@ def simulate_members(
             scenarios.append(Scenario.model_validate(tomllib.loads(text)))
             ids.append(run_id)
         except Exception as exc:
-            outcomes[run_id] = Outcome(run_id, "failed", None, _error(exc), 0.0)
+            outcomes[run_id] = _failed(run_id, exc)
     if ids:
         try:
             outcomes.update((o.run_id, o) for o in _simulate(ids, scenarios, backend))
         except Exception as batch_exc:
             if len(ids) == 1:
-                outcomes[ids[0]] = Outcome(ids[0], "failed", None, _error(batch_exc), 0.0)
+                outcomes[ids[0]] = _failed(ids[0], batch_exc)
             else:  # find the bad member(s): run each alone
                 for run_id, sc in zip(ids, scenarios, strict=True):
                     try:
                         outcomes[run_id] = _simulate([run_id], [sc], backend)[0]
                     except Exception as exc:
-                        outcomes[run_id] = Outcome(run_id, "failed", None, _error(exc), 0.0)
+                        outcomes[run_id] = _failed(run_id, exc)
     return [outcomes[i] for i in run_ids]
 
 

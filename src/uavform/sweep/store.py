@@ -5,7 +5,9 @@ text, seed, run count, fingerprint of its run ids, creation time, uavform versio
 ``runs`` holds one row per run — ``run_id`` (primary key), ``status`` (``done`` / ``failed``),
 the grid point, sample and drawn parameters, every metric of
 :data:`~uavform.metrics.METRIC_DESCRIPTIONS` in its own column (list-valued ones as JSON
-text), ``error``, ``wall_time_s`` and the resolved scenario TOML; table ``sessions`` logs each
+text), ``error``, ``wall_time_s``, the resolved scenario TOML and the run's provenance
+(:data:`~uavform.provenance.PROVENANCE_KEYS`: the uavform version and source revision that
+computed it, the backend that ran and the controller); table ``sessions`` logs each
 invocation (engine, workers, runs, rate). Each finished batch is committed in one transaction
 with ``synchronous = FULL``, so a kill at any moment loses only runs not yet committed and
 never leaves a half-written row.
@@ -26,6 +28,7 @@ from typing import Any
 
 from uavform.disturbance_record import DISTURBANCE_METRICS
 from uavform.metrics import METRIC_DESCRIPTIONS
+from uavform.provenance import PROVENANCE_KEYS
 
 __all__ = [
     "LIST_METRICS",
@@ -45,7 +48,8 @@ METRIC_COLUMNS: tuple[str, ...] = tuple(_DESCRIPTIONS)
 #: Metrics whose values are lists; stored as JSON text.
 LIST_METRICS = frozenset({"single_file_windows", "recovery_times"})
 
-_SCHEMA_VERSION = 2  # 2: the comparison metrics (stalls, recoveries, violations, chattering)
+#: 2: the comparison metrics (stalls, recoveries, violations, chattering); 3: provenance
+_SCHEMA_VERSION = 3
 
 
 class StoreError(ValueError):
@@ -55,13 +59,15 @@ class StoreError(ValueError):
 @dataclass(frozen=True)
 class Outcome:
     """What one run gave: ``status`` ``done`` (with ``metrics``) or ``failed`` (with
-    ``error``); ``wall_time_s`` s of simulation (a batch's time shared by its members)."""
+    ``error``); ``wall_time_s`` s of simulation (a batch's time shared by its members);
+    ``provenance`` keyed by :data:`~uavform.provenance.PROVENANCE_KEYS` (``None``: unknown)."""
 
     run_id: str
     status: str
     metrics: dict[str, Any] | None
     error: str | None
     wall_time_s: float
+    provenance: dict[str, Any] | None = None
 
 
 def _metric_type(key: str) -> str:
@@ -127,6 +133,7 @@ class SweepStore:
 
     def _create(self, sweep: Mapping[str, Any]) -> None:
         metric_cols = ", ".join(f"{_q(k)} {_metric_type(k)}" for k in METRIC_COLUMNS)
+        provenance_cols = ", ".join(f"{_q(k)} TEXT" for k in PROVENANCE_KEYS)
         statements = [
             """CREATE TABLE sweep (
                  id INTEGER PRIMARY KEY CHECK (id = 1),
@@ -140,7 +147,8 @@ class SweepStore:
                  sample INTEGER NOT NULL, params TEXT NOT NULL,
                  status TEXT NOT NULL CHECK (status IN ('done', 'failed')),
                  {metric_cols},
-                 error TEXT, wall_time_s REAL, finished TEXT NOT NULL, scenario TEXT NOT NULL)""",
+                 error TEXT, wall_time_s REAL, finished TEXT NOT NULL, scenario TEXT NOT NULL,
+                 {provenance_cols})""",
             "CREATE INDEX runs_by_point ON runs (grid_point, status)",
             """CREATE TABLE sessions (
                  id INTEGER PRIMARY KEY, started TEXT NOT NULL, finished TEXT,
@@ -175,10 +183,13 @@ class SweepStore:
                 "(choose another --db, or delete the file to start over)"
             )
         have = {r[1] for r in self.conn.execute("PRAGMA table_info(runs)")}
-        with self.conn:  # metrics added to uavform since the database was made
+        with self.conn:  # metrics and provenance added to uavform since the database was made
             for key in METRIC_COLUMNS:
                 if key not in have:
                     self.conn.execute(f"ALTER TABLE runs ADD COLUMN {_q(key)} {_metric_type(key)}")
+            for key in PROVENANCE_KEYS:
+                if key not in have:
+                    self.conn.execute(f"ALTER TABLE runs ADD COLUMN {_q(key)} TEXT")
 
     # -- use ------------------------------------------------------------------------------------
     def __enter__(self) -> SweepStore:
@@ -207,7 +218,8 @@ class SweepStore:
         """Write ``(outcome, run)`` pairs in one transaction; ``run`` has the keys
         ``run_index``, ``grid_point``, ``sample``, ``params``, ``scenario`` (TOML)."""
         cols = ["run_id", "run_index", "grid_point", "sample", "params", "status",
-                *METRIC_COLUMNS, "error", "wall_time_s", "finished", "scenario"]  # fmt: skip
+                *METRIC_COLUMNS, "error", "wall_time_s", "finished", "scenario",
+                *PROVENANCE_KEYS]  # fmt: skip
         sql = (
             f"INSERT INTO runs ({', '.join(map(_q, cols))}) VALUES ({', '.join('?' * len(cols))})"
             " ON CONFLICT (run_id) DO UPDATE SET "
@@ -217,12 +229,14 @@ class SweepStore:
         rows = []
         for out, run in outcomes:
             metrics = out.metrics or {}
+            provenance = out.provenance or {}
             rows.append(
                 (
                     out.run_id, run["run_index"], run["grid_point"], run["sample"],
                     json.dumps(run["params"]), out.status,
                     *(_cell(k, metrics.get(k)) for k in METRIC_COLUMNS),
                     out.error, out.wall_time_s, now, run["scenario"],
+                    *(provenance.get(k) for k in PROVENANCE_KEYS),
                 )
             )  # fmt: skip
         with self.conn:
