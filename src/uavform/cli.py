@@ -27,6 +27,7 @@ from uavform.folder import (
     rewrite_outputs,
     write_run_folder,
 )
+from uavform.memory import RunTooLargeError
 from uavform.metrics import METRIC_DESCRIPTIONS
 from uavform.replay import REPLAY_FILE, ReplayError, write_replay
 from uavform.run import Run, RunFolderError, load_run
@@ -192,13 +193,18 @@ def run(
     # the figure workers load matplotlib while this process simulates
     with FigureWorkers(None if figures else 1) as workers:
         with _progress(f"simulating {sc.name}") as bar:
-            result = simulate(
-                sc,
-                progress=bar,
-                record_every=record_every,
-                metrics_only=metrics_only,
-                backend=backend,  # type: ignore[arg-type]
-            )
+            try:
+                result = simulate(
+                    sc,
+                    progress=bar,
+                    record_every=record_every,
+                    metrics_only=metrics_only,
+                    backend=backend,  # type: ignore[arg-type]
+                )
+            except RunTooLargeError as exc:
+                raise _InputError(
+                    [f"error: {exc.message(('--record-every M', '--metrics-only'))}"]
+                ) from None
         with _progress("writing run folder and figures") as bar:
             try:
                 write_run_folder(
@@ -374,6 +380,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (_InputError, ScenarioError) as exc:
         for line in exc.lines:
             print(line, file=sys.stderr)
+        return 2
+    except RunTooLargeError as exc:  # a run that cannot fit in memory (compare, an inline sweep)
+        print(f"error: {exc.message()}", file=sys.stderr)
         return 2
     except click.exceptions.UsageError as exc:
         print(f"error: {exc.format_message()}", file=sys.stderr)

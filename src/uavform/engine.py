@@ -20,9 +20,12 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from uavform.controller_options import VariantParams
+from uavform.disturbance_params import DisturbanceParams
 from uavform.disturbed import Disturbed
 from uavform.forces import tracking_term
 from uavform.geometry import offsets_to_world
+from uavform.memory import BatchShape, check_batch
 from uavform.metrics import MetricsAccumulator, SampleMeasures, UavReducer, close_pairs
 from uavform.params import BatchParams
 from uavform.provenance import PAPER_CONTROLLER, run_provenance
@@ -34,6 +37,7 @@ from uavform.variant_hooks import VariantHooks
 __all__ = [
     "BACKENDS",
     "Recording",
+    "check_memory",
     "run_batch",
     "runs_from_recording",
     "simulate",
@@ -52,7 +56,12 @@ BACKENDS = {"numpy": "uavform.step_numpy", "numba": "uavform.step_numba"}
 
 
 def _backend(name: str, params: BatchParams) -> ModuleType:
-    if not params.plain and (name == "auto" or name in BACKENDS):
+    return _backend_for(name, params.plain)
+
+
+def _backend_for(name: str, plain: bool) -> ModuleType:
+    """The step module that runs a batch asked to use ``name``; ``plain``: SPEC §1 only."""
+    if not plain and (name == "auto" or name in BACKENDS):
         # the compiled kernels implement plain SPEC §1 only: [controller] variants and
         # [disturbances] run on the reference path, whichever backend was asked for
         return importlib.import_module(BACKENDS["numpy"])
@@ -64,6 +73,27 @@ def _backend(name: str, params: BatchParams) -> ModuleType:
     if name not in BACKENDS:
         raise ValueError(f"`backend` must be one of auto, {', '.join(BACKENDS)} (got {name!r})")
     return importlib.import_module(BACKENDS[name])
+
+
+def _check_memory(
+    step: ModuleType,
+    counts: Sequence[int],
+    obstacles: Sequence[int],
+    steps_each: Sequence[int],
+    disturbed: bool,
+    every: int,
+    record: bool,
+) -> None:
+    """Raise :class:`~uavform.memory.RunTooLargeError` when the batch cannot fit in memory: the
+    members' UAV ``counts``, obstacle counts and ``K_b``; ``step`` the backend that will run."""
+    n, m = max(counts), max(obstacles)
+    numba = step.__name__ == BACKENDS["numba"]
+    fused = numba and n <= step.ALL_PAIRS_UAVS and m <= step.ALL_PAIRS_OBSTACLES  # fused.fits
+    shape = BatchShape(
+        batch=len(counts), uavs=n, obstacles=m, steps=max(steps_each),
+        steps_each=tuple(steps_each), fused=fused, pairs=not numba, disturbed=disturbed,
+    )  # fmt: skip
+    check_batch(shape, every, record)
 
 
 @dataclass(frozen=True)
@@ -139,12 +169,16 @@ def run_batch(
     Records the samples ``k`` with ``k % every == 0`` and each member's last sample ``K_b``
     (none when ``record`` is false); the measures always come from every sample. A batch
     with ``[disturbances]`` runs the numpy path of :mod:`uavform.disturbed`, whatever
-    ``backend`` says (the compiled kernels implement plain SPEC §1 only).
+    ``backend`` says (the compiled kernels implement plain SPEC §1 only). Raises
+    :class:`~uavform.memory.RunTooLargeError` before allocating anything when the batch would need
+    more memory than the machine has.
     """
     if every < 1:
         raise ValueError(f"`every` must be >= 1 (got {every})")
     step = _backend(backend, params)
     P = params
+    _check_memory(step, P.uav_mask.sum(axis=1).tolist(), P.mask.sum(axis=1).tolist(),
+                  P.steps_each.tolist(), not P.undisturbed, every, record)  # fmt: skip
     K, B, N = P.steps, P.batch, P.count
     steps = _recorded_steps(P, every, record)
     slot = {int(k): i for i, k in enumerate(steps)}
@@ -255,6 +289,30 @@ def runs_from_recording(
     return out
 
 
+def check_memory(
+    scenarios: Sequence[Scenario],
+    *,
+    record_every: int = 1,
+    metrics_only: bool = False,
+    backend: Backend = "auto",
+) -> None:
+    """Raise :class:`~uavform.memory.RunTooLargeError` when :func:`simulate_batch` of ``scenarios``
+    with these options would need more memory than the machine has; allocates nothing."""
+    if record_every < 1:
+        raise ValueError(f"`every` must be >= 1 (got {record_every})")
+    disturbed = DisturbanceParams.from_scenarios(scenarios) is not None
+    plain = VariantParams.from_scenarios(scenarios).plain and not disturbed
+    _check_memory(
+        _backend_for(backend, plain),
+        [s.formation.count for s in scenarios],
+        [len(s.obstacles) for s in scenarios],
+        [s.steps for s in scenarios],
+        disturbed,
+        record_every,
+        not metrics_only,
+    )
+
+
 def simulate_batch(
     scenarios: Sequence[Scenario],
     progress: Progress | None = None,
@@ -274,11 +332,15 @@ def simulate_batch(
     when installed, numpy otherwise). Batches with ``[controller]`` variants or
     ``[disturbances]`` take the numpy path whatever is asked: only it implements them.
     ``controller_name`` is recorded in each run's provenance (``Run.provenance``, with the
-    backend that actually ran). Returns one :class:`Run` per scenario, in order.
+    backend that actually ran). Returns one :class:`Run` per scenario, in order. Raises
+    :class:`~uavform.memory.RunTooLargeError` (a ``ValueError`` naming the field to change) before
+    anything is allocated when the batch would need more memory than the machine has.
     """
     scenarios = list(scenarios)
     if not scenarios:
         return []
+    # before the batch's arrays exist: a run too large for memory is refused, not started
+    check_memory(scenarios, record_every=record_every, metrics_only=metrics_only, backend=backend)
     rec = run_batch(
         BatchParams.from_scenarios(scenarios),
         progress,

@@ -32,6 +32,7 @@ from pydantic import (
 from uavform.controller_options import ControllerOptions
 from uavform.disturbance_options import Disturbances, disturbance_problems
 from uavform.formation import block_offsets, v_offsets
+from uavform.memory import SCENARIO_BYTES_PER_UAV, available_memory, human_bytes
 
 __all__ = [
     "Control",
@@ -128,6 +129,22 @@ class Formation(_Section):
     single_file: tuple[Vec3, ...] = Field(None, description="O_L, m, leader frame")  # type: ignore[arg-type]
     smoothing: float = Field(0.1, gt=0, le=1, description="λ_f, in (0, 1]")
     _generated: frozenset[str] = PrivateAttr(default=frozenset())
+
+    @field_validator("count")
+    @classmethod
+    def _fits_in_memory(cls, count: int) -> int:
+        # the offsets are generated as Python tuples: a count far beyond the machine's memory
+        # would take it all before any check of the run could refuse it
+        need = count * SCENARIO_BYTES_PER_UAV
+        if need > 1 << 28:
+            available = available_memory()
+            if available is not None and need > available:
+                raise ValueError(
+                    f"a formation of {count} UAVs needs about {human_bytes(need)} of memory "
+                    f"just to be set up (this machine has {human_bytes(available)} "
+                    "available); fly fewer UAVs"
+                )
+        return count
 
     @field_validator("spacing")
     @classmethod

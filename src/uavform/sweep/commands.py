@@ -24,6 +24,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
+from uavform.memory import RunTooLargeError
 from uavform.scenario import ScenarioError
 from uavform.sweep.engines import DaskEngine, Engine, InlineEngine, LocalEngine
 from uavform.sweep.runner import DEFAULT_BATCH_SIZE, Tally, make_batches, open_store, run_sweep
@@ -141,6 +142,7 @@ def sweep(
     if len(done) == len(plan.runs):
         click.echo(f"{plan.name}: all {len(plan.runs)} runs already done in {db}")
         return
+    _check_memory(plan, done, sweep_file, backend)
     n_workers = workers or os.cpu_count() or 1
     # the engine first: a cluster that cannot be reached leaves no database behind
     with _engine(engine, n_workers, address) as eng:
@@ -179,6 +181,22 @@ def sweep(
             f"{t.failed} runs failed: their error is in the database (see sweep-report); "
             "rerunning the sweep tries them again"
         )
+
+
+def _check_memory(plan: SweepPlan, done: set[str], sweep_file: Path, backend: str) -> None:
+    """Refuse the sweep before it starts when a run to do would not fit in memory even alone
+    (a batch too large as a whole runs its members one by one instead)."""
+    from uavform.engine import check_memory
+
+    for run in plan.runs:
+        if run.run_id in done:
+            continue
+        try:
+            check_memory([run.scenario], metrics_only=True, backend=backend)  # type: ignore[arg-type]
+        except RunTooLargeError as exc:
+            raise ScenarioError(
+                [f"error: {sweep_file}: run {run.index} ({run.run_id}): {exc.message()}"]
+            ) from None
 
 
 def _done_in(plan: SweepPlan, db: Path, *, must_exist: bool) -> set[str]:
