@@ -64,6 +64,7 @@ def test_compare_metrics_are_those_of_a_run() -> None:
         == 0
     )
     run_metrics = json.loads(Path("runs/paper/metrics.json").read_text())
+    assert run_metrics.pop("provenance")["controller"] == "paper"  # beside the measures
     assert data["variants"][0]["metrics"] == run_metrics
     assert not Path("runs/compare-paper/figures").exists()
 

@@ -27,7 +27,11 @@ from uavform.leader import centre_error, leader_speed
 from uavform.params import BatchParams
 from uavform.run import TRAJECTORY_COLUMNS
 
-ARRAYS = [f.name for f in fields(Run) if f.name not in ("scenario", "summary", "disturbance")]
+ARRAYS = [
+    f.name
+    for f in fields(Run)
+    if f.name not in ("scenario", "summary", "disturbance", "provenance")
+]
 RTOL, ATOL = 1e-9, 1e-9
 
 

@@ -46,7 +46,11 @@ KERNEL_MODULES = (
     "uavform.fused",
 )
 SAMPLE_FIELDS = [f.name for f in fields(step_numpy.Sample)]
-RUN_ARRAYS = [f.name for f in fields(Run) if f.name not in ("scenario", "summary", "disturbance")]
+RUN_ARRAYS = [
+    f.name
+    for f in fields(Run)
+    if f.name not in ("scenario", "summary", "disturbance", "provenance")
+]
 
 
 def assert_same(a: np.ndarray, b: np.ndarray, what: str) -> None:
