@@ -33,7 +33,7 @@ from uavform.world.spheres import Spheres
 ARRAYS = [
     f.name
     for f in fields(Run)
-    if f.name not in ("scenario", "summary", "disturbance", "diagnostics")
+    if f.name not in ("scenario", "summary", "disturbance", "diagnostics", "provenance")
 ]
 RTOL, ATOL = 1e-9, 1e-9
 

@@ -51,7 +51,7 @@ SAMPLE_FIELDS = [f.name for f in fields(step_numpy.Sample)]
 RUN_ARRAYS = [
     f.name
     for f in fields(Run)
-    if f.name not in ("scenario", "summary", "disturbance", "diagnostics")
+    if f.name not in ("scenario", "summary", "disturbance", "diagnostics", "provenance")
 ]
 
 

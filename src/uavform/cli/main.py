@@ -21,6 +21,7 @@ from rich.table import Table
 from uavform.cli.compare import compare
 from uavform.cli.options import controller_option, parse_controllers
 from uavform.cli.sweep import sweep, sweep_report
+from uavform.config.memory import RunTooLargeError
 from uavform.config.scenario import (
     Scenario,
     ScenarioError,
@@ -198,14 +199,19 @@ def run(
     # the figure workers load matplotlib while this process simulates
     with FigureWorkers(None if figures else 1) as workers:
         with _progress(f"simulating {sc.name}") as bar:
-            result = simulate(
-                sc,
-                progress=bar,
-                controller=None if spec is None else spec.make(),
-                record_every=record_every,
-                metrics_only=metrics_only,
-                backend=backend,  # type: ignore[arg-type]
-            )
+            try:
+                result = simulate(
+                    sc,
+                    progress=bar,
+                    controller=None if spec is None else spec.make(),
+                    record_every=record_every,
+                    metrics_only=metrics_only,
+                    backend=backend,  # type: ignore[arg-type]
+                )
+            except RunTooLargeError as exc:
+                raise _InputError(
+                    [f"error: {exc.message(('--record-every M', '--metrics-only'))}"]
+                ) from None
         with _progress("writing run folder and figures") as bar:
             try:
                 write_run_folder(
@@ -387,6 +393,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except ControllerLoadError as exc:
         print(exc, file=sys.stderr)
+        return 2
+    except RunTooLargeError as exc:  # a run that cannot fit in memory (compare, an inline sweep)
+        print(f"error: {exc.message()}", file=sys.stderr)
         return 2
     except click.exceptions.UsageError as exc:
         print(f"error: {exc.format_message()}", file=sys.stderr)

@@ -21,6 +21,9 @@ from typing import Literal
 import numpy as np
 
 from uavform.config.batch import BatchParams
+from uavform.config.controller_batch import VariantParams
+from uavform.config.disturbance_batch import DisturbanceParams
+from uavform.config.memory import BatchShape, check_batch
 from uavform.config.scenario import Scenario
 from uavform.controllers.builtin import builtin_controller
 from uavform.controllers.contract import Controller
@@ -35,6 +38,7 @@ from uavform.world.spheres import Spheres
 __all__ = [
     "BACKENDS",
     "Backend",
+    "check_memory",
     "make_stepper",
     "run_batch",
     "simulate",
@@ -46,6 +50,10 @@ Backend = Literal["auto", "numpy", "numba"]
 #: The backends a caller may ask for.
 BACKENDS = ("numpy", "numba")
 
+#: The largest members (UAVs, obstacles) the whole-run compiled loop serves; larger ones run
+#: the compiled per-sample kernels (see :mod:`uavform.engine.numba.loop`).
+FUSED_UAVS = FUSED_OBSTACLES = 32
+
 
 def _compiled(name: str, params: BatchParams, custom: bool) -> bool:
     """Whether the batch runs compiled: the built-in controller and vehicle on the plain
@@ -56,11 +64,45 @@ def _compiled(name: str, params: BatchParams, custom: bool) -> bool:
         # the compiled kernels are the built-in model only: anything else runs on the
         # reference path, whichever backend was asked for
         return False
-    try:  # compiled whenever numba is there: a warm cache loads in well under a second
-        importlib.import_module("uavform.engine.numba.step")
-    except ImportError:  # numba not installed: the reference path gives the same numbers
+    if not _numba_installed():  # the reference path gives the same numbers
         if name == "numba":
-            raise
+            importlib.import_module("uavform.engine.numba.step")  # raises: say why
+        return False
+    return True  # compiled whenever numba is there: a warm cache loads in well under a second
+
+
+def check_memory(
+    scenarios: Sequence[Scenario],
+    *,
+    record_every: int = 1,
+    metrics_only: bool = False,
+    backend: Backend = "auto",
+    custom: bool = False,
+) -> None:
+    """Raise :class:`~uavform.config.memory.RunTooLargeError` when :func:`simulate_batch` of
+    ``scenarios`` with these options would need more memory than the machine has (``custom``:
+    a controller or vehicle of the caller's, which runs on numpy); allocates nothing."""
+    if record_every < 1:
+        raise ValueError(f"`every` must be >= 1 (got {record_every})")
+    disturbed = DisturbanceParams.from_scenarios(scenarios) is not None
+    plain = VariantParams.from_scenarios(scenarios).plain and not disturbed
+    numba = backend != "numpy" and plain and not custom and _numba_installed()
+    n = max(s.formation.count for s in scenarios)
+    m = max(len(s.obstacles) for s in scenarios)
+    steps_each = [s.steps for s in scenarios]
+    fused = numba and n <= FUSED_UAVS and m <= FUSED_OBSTACLES
+    shape = BatchShape(
+        batch=len(scenarios), uavs=n, obstacles=m, steps=max(steps_each),
+        steps_each=tuple(steps_each), fused=fused, pairs=not numba, disturbed=disturbed,
+    )  # fmt: skip
+    check_batch(shape, record_every, not metrics_only)
+
+
+def _numba_installed() -> bool:
+    """Whether the compiled backend can be imported (numba installed)."""
+    try:
+        importlib.import_module("uavform.engine.numba.step")
+    except ImportError:
         return False
     return True
 
@@ -173,11 +215,20 @@ def simulate_batch(
     (``Run.metrics()``) still come from every sample. ``backend``: ``"numpy"`` (reference),
     ``"numba"`` (compiled) or ``"auto"`` (numba when installed). Only the built-in controller
     and vehicle on the plain model run compiled; anything else runs on numpy whatever is
-    asked. Returns one :class:`Run` per scenario, in order.
+    asked. Returns one :class:`Run` per scenario, in order, each with its provenance
+    (``Run.provenance``: the backend that actually ran and the controller's name). Raises
+    :class:`~uavform.config.memory.RunTooLargeError` (a ``ValueError`` naming the field to
+    change) before anything is allocated when the batch would need more memory than the
+    machine has.
     """
     scenarios = list(scenarios)
     if not scenarios:
         return []
+    # before the batch's arrays exist: a run too large for memory is refused, not started
+    check_memory(
+        scenarios, record_every=record_every, metrics_only=metrics_only, backend=backend,
+        custom=controller is not None or vehicle is not None,
+    )  # fmt: skip
     rec = run_batch(
         scenarios, progress, controller=controller, vehicle=vehicle, every=record_every,
         record=not metrics_only, backend=backend,

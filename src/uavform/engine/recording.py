@@ -20,6 +20,7 @@ from uavform.config.batch import BatchParams
 from uavform.config.scenario import Scenario
 from uavform.disturbances.layer import DisturbanceLayer
 from uavform.results.metrics import MetricsAccumulator
+from uavform.results.provenance import run_provenance
 from uavform.results.run import Run
 
 __all__ = ["Recording", "recorded_steps", "runs_from_recording"]
@@ -94,7 +95,9 @@ class Recording:
 
 
 def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[Run]:
-    """Split a batch recording into one :class:`Run` per scenario (contiguous copies)."""
+    """Split a batch recording into one :class:`Run` per scenario (contiguous copies), each
+    with its provenance (see :func:`uavform.results.provenance.run_provenance`)."""
+    provenance = run_provenance(rec.backend, rec.controller)
     out = []
     for b, sc in enumerate(scenarios):
         kb, n = sc.steps, sc.formation.count
@@ -132,6 +135,7 @@ def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[R
                 summary=summary,
                 disturbance=None if dist is None else dist.rec.pick(take, b, n),
                 diagnostics=diagnostics,
+                provenance=dict(provenance),
             )
         )
     return out

@@ -46,7 +46,11 @@ def load_run(folder: str | Path) -> Run:
         summary = json.loads(metrics_file.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         summary = None  # metrics.json is derived: recompute it from the samples
-    run = Run.from_table(table, scenario, summary)
+    provenance = None
+    if isinstance(summary, dict):  # what produced the run, kept apart from the measures
+        found = summary.pop("provenance", None)
+        provenance = found if isinstance(found, dict) else None
+    run = Run.from_table(table, scenario, summary, provenance)
     if summary is None:
         run = dataclasses.replace(run, summary=compute_metrics(run))
     return run

@@ -62,6 +62,9 @@ class Run:
             per sample, ``(K+1, N)`` per UAV or ``(K+1, N, 3)`` vectors; written as extra
             Parquet columns ``diag.NAME`` (``diag.NAME.x`` … for vectors; per-sample values
             repeat on every UAV's row, and read back per UAV).
+        provenance: what produced the run (uavform version, source revision, backend,
+            controller; see :mod:`uavform.results.provenance`), written into ``metrics.json`` under
+            ``provenance``; ``None`` when unknown (a run built by hand, an older folder).
     """
 
     scenario: Scenario
@@ -78,6 +81,7 @@ class Run:
     summary: dict[str, Any] | None = None
     disturbance: DisturbanceTrace | None = None
     diagnostics: dict[str, NDArray[Any]] = field(default_factory=dict)
+    provenance: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if self.step is None:
@@ -144,7 +148,11 @@ class Run:
 
     @classmethod
     def from_table(
-        cls, table: pa.Table, scenario: Scenario, summary: dict[str, Any] | None = None
+        cls,
+        table: pa.Table,
+        scenario: Scenario,
+        summary: dict[str, Any] | None = None,
+        provenance: dict[str, Any] | None = None,
     ) -> Run:
         """Inverse of :meth:`to_table`. Raises :class:`RunFolderError` on a malformed table."""
         missing = [c for c in TRAJECTORY_COLUMNS if c not in table.column_names]
@@ -178,6 +186,7 @@ class Run:
             summary=summary,
             disturbance=_trace(table, n_t, n),
             diagnostics=_diagnostics(table, n_t, n),
+            provenance=provenance,
         )
 
 

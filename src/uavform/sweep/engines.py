@@ -29,6 +29,7 @@ from typing import Any
 from uavform.config.scenario import Scenario
 from uavform.controllers.loader import ControllerSpec
 from uavform.engine.loop import simulate_batch
+from uavform.results.provenance import run_provenance
 from uavform.sweep.store import Outcome
 
 __all__ = [
@@ -78,7 +79,15 @@ def _simulate(
         controller=made,
     )
     wall = (time.perf_counter() - t0) / len(runs)
-    return [Outcome(i, "done", r.metrics(), None, wall) for i, r in zip(run_ids, runs, strict=True)]
+    return [
+        Outcome(i, "done", r.metrics(), None, wall, r.provenance)
+        for i, r in zip(run_ids, runs, strict=True)
+    ]
+
+
+def _failed(run_id: str, exc: BaseException) -> Outcome:
+    """A run that raised: the code that tried it is known, no backend ran it to the end."""
+    return Outcome(run_id, "failed", None, _error(exc), 0.0, run_provenance(None, None))
 
 
 def _one_thread() -> None:
@@ -114,19 +123,19 @@ def simulate_members(
             scenarios.append(Scenario.model_validate(tomllib.loads(text)))
             ids.append(run_id)
         except Exception as exc:
-            outcomes[run_id] = Outcome(run_id, "failed", None, _error(exc), 0.0)
+            outcomes[run_id] = _failed(run_id, exc)
     if ids:
         try:
             outcomes.update((o.run_id, o) for o in _simulate(ids, scenarios, backend, controller))
         except Exception as batch_exc:
             if len(ids) == 1:
-                outcomes[ids[0]] = Outcome(ids[0], "failed", None, _error(batch_exc), 0.0)
+                outcomes[ids[0]] = _failed(ids[0], batch_exc)
             else:  # find the bad member(s): run each alone
                 for run_id, sc in zip(ids, scenarios, strict=True):
                     try:
                         outcomes[run_id] = _simulate([run_id], [sc], backend, controller)[0]
                     except Exception as exc:
-                        outcomes[run_id] = Outcome(run_id, "failed", None, _error(exc), 0.0)
+                        outcomes[run_id] = _failed(run_id, exc)
     return [outcomes[i] for i in run_ids]
 
 
