@@ -219,7 +219,7 @@ class ConsensusController(uavform.Controller):
         d_r = self.setup.frame[1]  # (B, 3): the left direction, for degenerate normals
         diff = obs.position[:, :, None, :] - obs.neighbour_position  # (B, N, N, 3), i from m
         dist = np.sqrt(np.einsum("bnmi,bnmi->bnm", diff, diff))
-        others = obs.neighbour_mask & ~np.eye(n, dtype=bool)
+        others = obs.neighbour_mask
         # a failed UAV is no one to agree with (it is still one to avoid)
         linked = others & obs.active[:, None, :] & (dist <= self.comm_radius)
         weight = np.where(linked, self.neighbour_weight, 0.0)

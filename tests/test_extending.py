@@ -224,7 +224,7 @@ def test_cylinder_world_drives_the_example_controller(example: ModuleType, cylin
     obs = Observation(
         k=0, t=np.zeros(1), position=p, velocity=v,
         neighbour_position=p[:, None], neighbour_velocity=v[:, None],
-        neighbour_mask=np.ones((1, 1, 1), dtype=bool), leader_position=p,
+        neighbour_mask=np.zeros((1, 1, 1), dtype=bool), leader_position=p,
         leader_velocity=ref.leader_velocity[:, None], active=P.uav_mask, world=cylinders,
         exact=True,
     )  # fmt: skip
@@ -331,3 +331,20 @@ def test_cli_bad_controller_exits_2_without_traceback(
     assert len(lines) == 1 and reason in lines[0], err
     assert "Traceback" not in err
     assert not out.exists()
+
+
+def test_cylinder_world_listing_flies_a_full_run() -> None:
+    """The listing's world through ``simulate(world=...)``: the paper's spheres become 40 m
+    tall cylinders of the same radius; the run's clearance is the cylinders'."""
+    CylinderWorld = _listing("cylinder world")["CylinderWorld"]
+    sc = uavform.load_scenario("paper", {"simulation.duration": 10.0})
+    P = BatchParams.from_scenarios([sc])
+    world = CylinderWorld(P.centers, P.radii, np.full(P.radii.shape, 40.0), P.mask)
+    run = uavform.simulate(sc, world=world)
+    assert np.isfinite(run.position).all()
+    m = run.metrics()
+    every = run.position.reshape(1, -1, 3)  # all recorded UAV-samples as one member
+    direct = world.clearance(every, np.zeros(1)).min()
+    assert m["min_obstacle_clearance"] == pytest.approx(direct, rel=1e-12)
+    spheres = uavform.simulate(sc, backend="numpy")
+    assert m["min_obstacle_clearance"] != spheres.metrics()["min_obstacle_clearance"]

@@ -11,6 +11,7 @@ implementation of each (:class:`uavform.controllers.PaperController`,
 """
 
 from uavform.compare.variants import VARIANTS, compare_scenario
+from uavform.config.batch import BatchParams
 from uavform.config.controller_options import ControllerOptions
 from uavform.config.scenario import (
     Scenario,
@@ -32,6 +33,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "VARIANTS",
+    "BatchParams",
     "Controller",
     "ControllerOptions",
     "Run",

@@ -76,3 +76,29 @@ def test_no_scenarios_and_a_bad_stride_are_refused() -> None:
         uavform.make_stepper([])
     with pytest.raises(ValueError, match="every"):
         uavform.make_stepper(_scenarios(), every=0, record=True)
+
+
+def test_the_command_given_is_the_one_recorded_and_measured() -> None:
+    sc = uavform.load_scenario("head-on", {"simulation.duration": 1.0})
+    stepper = uavform.make_stepper([sc], backend="numpy", record=True)
+    while not stepper.done:
+        stepper.step(np.zeros_like(stepper.p))
+    (run,) = stepper.runs()
+    assert not run.command.any()
+    assert run.metrics()["mean_control_accel"] == 0.0
+    with pytest.raises(ValueError, match="shape"):
+        uavform.make_stepper([sc], backend="numpy").step(np.zeros((1, 2, 3)))
+
+
+def test_a_disturbed_failed_uav_gets_no_command_even_when_one_is_given() -> None:
+    sc = uavform.load_scenario(
+        "examples/disturbed.toml",
+        {"simulation.duration": 1.0, "disturbances.failure.time": 0.0},
+    )
+    stepper = uavform.make_stepper([sc], record=True)
+    while not stepper.done:
+        stepper.step(np.ones_like(stepper.p))
+    (run,) = stepper.runs()
+    failed = sc.disturbances.failure.uav  # type: ignore[union-attr]
+    assert not run.command[:, failed].any()
+    assert (run.command[:, [i for i in range(5) if i != failed]] == 1.0).all()

@@ -65,3 +65,25 @@ def test_behind_is_the_far_side_plus_margin() -> None:
 
 def test_a_world_is_a_world() -> None:
     assert issubclass(Spheres, World)
+
+
+class _Shifted(Spheres):
+    """The scenario's spheres 1,000 m to the side: a world of one's own, passed in."""
+
+    def __init__(self, base: Spheres) -> None:
+        super().__init__(base.centers + np.array([0.0, 1000.0, 0.0]), base.radii, base.mask)
+
+
+def test_a_world_passed_in_is_the_one_flown() -> None:
+    import uavform
+    from uavform.config.batch import BatchParams
+
+    sc = uavform.load_scenario("head-on", {"simulation.duration": 8.0})
+    world = _Shifted(Spheres.from_params(BatchParams.from_scenarios([sc])))
+    moved = uavform.simulate(sc, world=world)
+    assert moved.metrics()["obstacle_contacts"] == 0
+    assert moved.metrics()["min_obstacle_clearance"] > 900.0  # measured in the world flown
+    assert not moved.command.any()  # nothing near: the V flies at v_ref
+    assert uavform.simulate(sc).metrics()["min_obstacle_clearance"] < 100.0
+    with pytest.raises(ValueError, match="world"):
+        uavform.simulate_batch([sc, sc], world=world)

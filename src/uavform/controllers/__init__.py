@@ -12,18 +12,32 @@ from uavform.controllers.contract import (
     Observation,
     Reference,
     Setup,
+    active_centre_error,
 )
 from uavform.controllers.filters import CbfFilter, CommandLimit
+from uavform.controllers.loader import ControllerLoadError, ControllerSpec
 from uavform.controllers.paper import PaperController
+
+
+def load_controller(text: str) -> Controller:
+    """A new controller from ``FILE.py:NAME``, as ``--controller`` loads it (see
+    :class:`~uavform.controllers.loader.ControllerSpec`; a bad one raises
+    :class:`ControllerLoadError`)."""
+    return ControllerSpec.parse(text).make()
+
 
 __all__ = [
     "CbfFilter",
     "Command",
     "CommandLimit",
     "Controller",
+    "ControllerLoadError",
+    "ControllerSpec",
     "FormationState",
     "Observation",
     "PaperController",
     "Reference",
     "Setup",
+    "active_centre_error",
+    "load_controller",
 ]

@@ -113,8 +113,8 @@ class Observation:
     ``position`` m, ``velocity`` m/s ``(B, N, 3)``: each UAV's measure of its own state;
     ``neighbour_position`` m, ``neighbour_velocity`` m/s ``(B, N, N, 3)``: ``[b, i, m]`` what
     UAV ``i`` holds of UAV ``m`` (a read-only broadcast view when exact: do not write to it);
-    ``neighbour_mask`` ``(B, N, N)``: the pairs ``(i, m)`` that count (both real, ``m`` still
-    present, ``i ≠ m`` not required — mask the diagonal yourself); ``leader_position`` m,
+    ``neighbour_mask`` ``(B, N, N)``: the pairs ``(i, m)`` that count (``i ≠ m``, both real,
+    ``m`` still present); ``leader_position`` m,
     ``leader_velocity`` m/s ``(B, N, 3)``: what UAV ``i`` holds of the virtual leader;
     ``active`` ``(B, N)``: the UAVs that fly; ``t`` s ``(B,)``; ``world`` the obstacles
     (exact); ``exact``: every view is the true state.

@@ -101,7 +101,7 @@ class DisturbanceLayer:
             velocity=view.own_velocity,
             neighbour_position=view.seen_position[:, :, :n],
             neighbour_velocity=view.seen_velocity[:, :, :n],
-            neighbour_mask=self.P.uav_mask[:, :, None] & present[:, None, :],
+            neighbour_mask=self.P.uav_mask[:, :, None] & present[:, None, :] & self.off_diag,
             leader_position=view.seen_position[:, :, n],
             leader_velocity=view.seen_velocity[:, :, n],
             active=active,
@@ -115,24 +115,30 @@ class DisturbanceLayer:
         wind = D.wind[:, None, :] + self.gust
         return np.asarray(np.where(active[..., None], D.drag[:, None, None] * (wind - v), 0.0))
 
+    def seen_separation(self, obs: Observation) -> Array:
+        """The minimum separation as the controllers saw it at ``obs``, m ``(B,)`` (``NaN``:
+        no pair): over the active observers and the sources still present."""
+        present = self.P.uav_mask & ~self.removed
+        pairs = obs.active[:, :, None] & present[:, None, :] & self.off_diag
+        d_seen = np.linalg.norm(obs.position[:, :, None, :] - obs.neighbour_position, axis=-1)
+        sep = np.where(pairs, d_seen, np.inf).min(axis=(1, 2))
+        return np.asarray(np.where(np.isinf(sep), np.nan, sep))
+
     def measure(
         self,
-        k: int,
         p: Array,
         p_l: Array,
         u: Array,
         obs: Observation,
         applied: Array,
         wind: Array,
-    ) -> Array:
-        """Feed the perceived-versus-true measures of sample ``k`` to :attr:`metrics`; returns
-        the perceived minimum separation ``(B,)`` m (``NaN``: no pair). ``p`` m, ``u`` and
-        ``applied`` (the vehicle's, zero for failed UAVs) and ``wind`` m/s² ``(B, N, 3)``."""
+        seen_separation: Array,
+    ) -> None:
+        """Feed the perceived-versus-true measures of sample ``obs.k`` to :attr:`metrics`.
+        ``p`` m, ``u`` and ``applied`` (the vehicle's, zero for failed UAVs) and ``wind``
+        m/s² ``(B, N, 3)``; ``p_l`` m ``(B, 3)``; ``seen_separation`` m ``(B,)``."""
         active, seen = obs.active, obs.neighbour_position
         pairs = active[:, :, None] & (self.P.uav_mask & ~self.removed)[:, None, :] & self.off_diag
-        d_seen = np.linalg.norm(obs.position[:, :, None, :] - seen, axis=-1)
-        sep = np.where(pairs, d_seen, np.inf).min(axis=(1, 2))
-        seen_separation = np.where(np.isinf(sep), np.nan, sep)
         clear = np.where(active, self.world.clearance(obs.position, obs.t), np.inf).min(axis=1)
         lead_err = np.linalg.norm(obs.leader_position - p_l[:, None, :], axis=-1)
         values = {
@@ -144,8 +150,7 @@ class DisturbanceLayer:
             "peak_wind_accel": _worst(np.linalg.norm(wind, axis=-1), active),
             "max_lag_error": _worst(np.linalg.norm(applied - u, axis=-1), active),
         }
-        self.metrics.update(k, values, seen_separation, clear)
-        return np.asarray(seen_separation)
+        self.metrics.update(obs.k, values, seen_separation, clear)
 
     def record(
         self, slot: int, obs: Observation, applied: Array, wind: Array, seen_separation: Array

@@ -64,12 +64,13 @@ class CompiledModel:
         return measure_sample(self.P, self.reducer, (p, v, p_l), m.sample, m.tracking,
                               m.present)  # fmt: skip
 
-    def advance(
-        self, p: Array, v: Array, p_l: Array, m: ModelSample, command: Array | None = None
-    ) -> tuple[Array, Array, Array]:
-        """The state at ``k + 1`` (eq. 14) under the sample's command or ``command`` m/s²
-        ``(B, N, 3)``."""
-        s = m.sample
-        if command is not None:
-            s = dataclasses.replace(s, command=np.asarray(command, dtype=np.float64))
-        return kernels.advance(self.P, p, v, p_l, s)
+    def with_command(self, p: Array, v: Array, m: ModelSample, command: Array) -> ModelSample:
+        """Sample ``m`` with ``command`` m/s² ``(B, N, 3)`` in place of the controller's."""
+        u = np.ascontiguousarray(command, dtype=np.float64)
+        if u.shape != m.sample.command.shape:
+            raise ValueError(f"`command` must have shape {m.sample.command.shape} (got {u.shape})")
+        return dataclasses.replace(m, sample=dataclasses.replace(m.sample, command=u))
+
+    def advance(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> tuple[Array, Array, Array]:
+        """The state at ``k + 1`` (eq. 14) under the sample's command."""
+        return kernels.advance(self.P, p, v, p_l, m.sample)

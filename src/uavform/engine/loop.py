@@ -33,6 +33,7 @@ from uavform.engine.stepper import Progress, Stepper
 from uavform.results.run import Run
 from uavform.vehicles.contract import Vehicle
 from uavform.vehicles.point_mass import LaggedPointMass, PointMass
+from uavform.world.contract import World
 from uavform.world.spheres import Spheres
 
 __all__ = [
@@ -126,24 +127,31 @@ def make_stepper(
     *,
     controller: Controller | None = None,
     vehicle: Vehicle | None = None,
+    world: World | None = None,
     backend: Backend = "auto",
     every: int = 1,
     record: bool = False,
 ) -> Stepper:
     """A :class:`Stepper` over ``scenarios``, to be stepped from outside: ``controller``
-    (``None``: the built-in one the scenarios describe) and ``vehicle`` (``None``: the point
-    mass) as in :func:`simulate_batch`; ``every``/``record`` choose the recorded samples."""
+    (``None``: the built-in one the scenarios describe), ``vehicle`` (``None``: the point
+    mass) and ``world`` (``None``: the scenarios' spheres) as in :func:`simulate_batch`;
+    ``every``/``record`` choose the recorded samples."""
     if not scenarios:
         raise ValueError("`scenarios` must not be empty")
     params = BatchParams.from_scenarios(list(scenarios))
-    custom = controller is not None or vehicle is not None
+    custom = controller is not None or vehicle is not None or world is not None
+    if world is not None and world.mask.shape[0] != params.batch:
+        raise ValueError(
+            f"`world` must answer for the {params.batch} scenarios (its mask has "
+            f"{world.mask.shape[0]} rows)"
+        )
     model: SampleModel
     if _compiled(backend, params, custom):
         from uavform.engine.compiled import CompiledModel
 
         model = CompiledModel(params)
     else:
-        world = Spheres.from_params(params)
+        world = Spheres.from_params(params) if world is None else world
         chosen = builtin_controller(params) if controller is None else controller
         recorded = len(recorded_steps(params, every, record))
         model = ReferenceModel(params, world, chosen, _vehicle(params, vehicle), recorded)
@@ -173,6 +181,7 @@ def run_batch(
     *,
     controller: Controller | None = None,
     vehicle: Vehicle | None = None,
+    world: World | None = None,
     every: int = 1,
     record: bool = True,
     backend: Backend = "auto",
@@ -183,14 +192,14 @@ def run_batch(
     if every < 1:
         raise ValueError(f"`every` must be >= 1 (got {every})")
     params = BatchParams.from_scenarios(list(scenarios))
-    custom = controller is not None or vehicle is not None
+    custom = controller is not None or vehicle is not None or world is not None
     if _compiled(backend, params, custom):
         rec = _run_fused(params, every, record, progress)
         if rec is not None:
             return rec
     stepper = make_stepper(
-        scenarios, controller=controller, vehicle=vehicle, backend=backend, every=every,
-        record=record,
+        scenarios, controller=controller, vehicle=vehicle, world=world, backend=backend,
+        every=every, record=record,
     )  # fmt: skip
     return stepper.run(progress)
 
@@ -201,6 +210,7 @@ def simulate_batch(
     *,
     controller: Controller | None = None,
     vehicle: Vehicle | None = None,
+    world: World | None = None,
     record_every: int = 1,
     metrics_only: bool = False,
     backend: Backend = "auto",
@@ -210,7 +220,9 @@ def simulate_batch(
     Members may differ in UAV count, obstacles, gains, offsets, heading, ``Δt`` and duration.
     ``controller``: a :class:`~uavform.Controller` for the whole batch (``None``: the paper's,
     with the options of each scenario's ``[controller]`` section); ``vehicle``: a
-    :class:`~uavform.Vehicle` (``None``: the point mass of eq. 14). ``record_every`` keeps
+    :class:`~uavform.Vehicle` (``None``: the point mass of eq. 14); ``world``: a
+    :class:`~uavform.World` answering for the ``B`` scenarios (``None``: the spheres of their
+    ``[[obstacles]]``; figures and the replay still draw those). ``record_every`` keeps
     every m-th sample (and the last); ``metrics_only`` keeps none — the measures
     (``Run.metrics()``) still come from every sample. ``backend``: ``"numpy"`` (reference),
     ``"numba"`` (compiled) or ``"auto"`` (numba when installed). Only the built-in controller
@@ -227,11 +239,11 @@ def simulate_batch(
     # before the batch's arrays exist: a run too large for memory is refused, not started
     check_memory(
         scenarios, record_every=record_every, metrics_only=metrics_only, backend=backend,
-        custom=controller is not None or vehicle is not None,
+        custom=controller is not None or vehicle is not None or world is not None,
     )  # fmt: skip
     rec = run_batch(
-        scenarios, progress, controller=controller, vehicle=vehicle, every=record_every,
-        record=not metrics_only, backend=backend,
+        scenarios, progress, controller=controller, vehicle=vehicle, world=world,
+        every=record_every, record=not metrics_only, backend=backend,
     )  # fmt: skip
     return runs_from_recording(rec, scenarios)
 
@@ -242,6 +254,7 @@ def simulate(
     *,
     controller: Controller | None = None,
     vehicle: Vehicle | None = None,
+    world: World | None = None,
     record_every: int = 1,
     metrics_only: bool = False,
     backend: Backend = "auto",
@@ -252,6 +265,6 @@ def simulate(
     other options are those of :func:`simulate_batch`.
     """
     return simulate_batch(
-        [scenario], progress, controller=controller, vehicle=vehicle,
+        [scenario], progress, controller=controller, vehicle=vehicle, world=world,
         record_every=record_every, metrics_only=metrics_only, backend=backend,
     )[0]  # fmt: skip

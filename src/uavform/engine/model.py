@@ -11,6 +11,7 @@ observations and actuation, not a second copy of it.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
@@ -104,9 +105,10 @@ class SampleModel(Protocol):
     def measures(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> SampleMeasures:
         """The metrics' reductions of sample ``m``."""
 
-    def advance(
-        self, p: Array, v: Array, p_l: Array, m: ModelSample, command: Array | None = None
-    ) -> tuple[Array, Array, Array]:
+    def with_command(self, p: Array, v: Array, m: ModelSample, command: Array) -> ModelSample:
+        """Sample ``m`` flown with ``command`` m/s² ``(B, N, 3)`` instead of the controller's."""
+
+    def advance(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> tuple[Array, Array, Array]:
         """The state at ``k + 1``."""
 
 
@@ -205,7 +207,7 @@ class ReferenceModel:
             step = self.vehicle.step(p, v, u, wind, P.dt)
             applied = np.where(live, step.applied, 0.0)
             clearance = np.where(active, clearance, np.inf)
-            seen = dist.measure(k, p, p_l, u, obs, applied, wind)
+            seen = dist.seen_separation(obs)
         sample = Sample(
             mode=ref.mode,
             offset_leader=ref.offset_leader,
@@ -221,22 +223,38 @@ class ReferenceModel:
             applied, wind, seen,
         )  # fmt: skip
 
+    def with_command(self, p: Array, v: Array, m: ModelSample, command: Array) -> ModelSample:
+        """Sample ``m`` with ``command`` m/s² ``(B, N, 3)`` in place of the controller's (a
+        failed UAV still gets none): the command recorded and measured, and the vehicle's step
+        from it. ``p`` m, ``v`` m/s ``(B, N, 3)``: the state of sample ``m``."""
+        u = np.asarray(command, dtype=np.float64)
+        if u.shape != m.sample.command.shape:
+            raise ValueError(f"`command` must have shape {m.sample.command.shape} (got {u.shape})")
+        applied = None
+        if self.dist is not None:
+            u = np.where(m.active[..., None], u, 0.0)
+        step = self.vehicle.step(p, v, u, m.wind, self.P.dt)
+        if self.dist is not None:
+            applied = np.where(m.active[..., None], step.applied, 0.0)
+        sample = dataclasses.replace(m.sample, command=u)
+        return dataclasses.replace(m, sample=sample, step=step, applied=applied)
+
     def measures(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> SampleMeasures:
-        """The metrics' reductions of sample ``m`` (see :func:`measure_sample`)."""
-        keep = None if self.dist is None else ~self.dist.failed
+        """The metrics' reductions of sample ``m`` (see :func:`measure_sample`); the
+        disturbance layer's measures too."""
+        keep = None
+        if self.dist is not None and m.obs is not None:
+            assert m.applied is not None and m.wind is not None and m.seen_separation is not None
+            self.dist.measure(p, p_l, m.sample.command, m.obs, m.applied, m.wind,
+                              m.seen_separation)  # fmt: skip
+            keep = ~self.dist.failed
         return measure_sample(self.P, self.reducer, (p, v, p_l), m.sample, m.tracking,
                               m.present, keep)  # fmt: skip
 
-    def advance(
-        self, p: Array, v: Array, p_l: Array, m: ModelSample, command: Array | None = None
-    ) -> tuple[Array, Array, Array]:
-        """Commit sample ``m``'s step: ``(p, v, p_l)`` at ``k + 1``. ``command`` m/s²
-        ``(B, N, 3)``, when given, replaces the controller's (a failed UAV still gets none)."""
+    def advance(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> tuple[Array, Array, Array]:
+        """Commit sample ``m``'s step: ``(p, v, p_l)`` at ``k + 1``."""
         step = m.step
-        if command is not None or step is None:
-            command = m.sample.command if command is None else command
-            u = command if self.dist is None else np.where(m.active[..., None], command, 0.0)
-            step = self.vehicle.step(p, v, u, m.wind, self.P.dt)
+        assert step is not None  # sample() made it
         self.vehicle.commit(step)
         if self.dist is None:
             p_next, v_next = step.position, step.velocity

@@ -86,9 +86,16 @@ class Recording:
         )
 
     def keep_diagnostics(self, slot: int, diagnostics: Mapping[str, NDArray[Any]]) -> None:
-        """Store named diagnostics ``(B, …)`` at recording slot ``slot``."""
+        """Store named diagnostics at recording slot ``slot``: each ``(B,)``, ``(B, N)`` or
+        ``(B, N, 3)`` (anything else raises ``ValueError`` naming it)."""
+        b, n = self.position.shape[1:3]
         for name, value in diagnostics.items():
             value = np.asarray(value)
+            if value.shape not in ((b,), (b, n), (b, n, 3)):
+                raise ValueError(
+                    f"diagnostic {name!r} must have shape ({b},), ({b}, {n}) or ({b}, {n}, 3) "
+                    f"(got {value.shape})"
+                )
             if name not in self.diagnostics:
                 self.diagnostics[name] = np.zeros((len(self.steps), *value.shape), value.dtype)
             self.diagnostics[name][slot] = value
@@ -115,10 +122,7 @@ def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[R
         dist = rec.disturbance if sc.disturbances is not None and sc.disturbances.active else None
         if dist is not None:
             summary.update(dist.metrics.result(b))
-        diagnostics = {
-            name: pick(a, a.ndim > 2 and a.shape[2] == rec.position.shape[2])
-            for name, a in rec.diagnostics.items()
-        }
+        diagnostics = {name: pick(a, a.ndim > 2) for name, a in rec.diagnostics.items()}
         out.append(
             Run(
                 scenario=sc,

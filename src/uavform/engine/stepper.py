@@ -25,8 +25,9 @@ from numpy.typing import NDArray
 from uavform.config.batch import BatchParams
 from uavform.config.scenario import Scenario
 from uavform.engine.model import ModelSample, SampleModel
-from uavform.engine.recording import Recording, recorded_steps
+from uavform.engine.recording import Recording, recorded_steps, runs_from_recording
 from uavform.engine.state import initial_state
+from uavform.results.run import Run
 
 __all__ = ["Progress", "Stepper"]
 
@@ -87,16 +88,18 @@ class Stepper:
 
     def step(self, command: Array | None = None) -> ModelSample:
         """Measure and record sample ``k``, then advance to ``k + 1`` (not past ``K``) with
-        ``command`` m/s² ``(B, N, 3)``, or the controller's when ``None``. Returns sample
-        ``k``."""
+        ``command`` m/s² ``(B, N, 3)``, or the controller's when ``None`` (the command given is
+        the one recorded and measured; a failed UAV still gets none). Returns sample ``k``."""
         m = self.peek()
+        if command is not None:
+            m = self.model.with_command(self.p, self.v, m, command)
         k, rec = self.k, self.recording
         rec.metrics.update(k, self.model.measures(self.p, self.v, self.p_l, m))
         i = self.slots.get(k)
         if i is not None:
             self._record(i, m)
         if k < self.params.steps:
-            self.p, self.v, self.p_l = self.model.advance(self.p, self.v, self.p_l, m, command)
+            self.p, self.v, self.p_l = self.model.advance(self.p, self.v, self.p_l, m)
         self._pending = None
         self.k = k + 1
         return m
@@ -113,6 +116,11 @@ class Stepper:
         if dist is not None and m.obs is not None:
             assert m.applied is not None and m.wind is not None and m.seen_separation is not None
             dist.record(i, m.obs, m.applied, m.wind, m.seen_separation)
+
+    def runs(self) -> list[Run]:
+        """What has been recorded so far, one :class:`~uavform.results.run.Run` per scenario
+        (its measures over the samples stepped)."""
+        return runs_from_recording(self.recording, self.scenarios)
 
     def run(self, progress: Progress | None = None) -> Recording:
         """Step to the end; ``progress(done, total)`` every 250 samples and at the end."""

@@ -96,12 +96,13 @@ def exact_views(
 ) -> tuple[Array, NDArray[np.bool_]]:
     """Every UAV's exact view of the others: ``seen`` ``(B, N, N, 3)`` m (a read-only
     broadcast of ``positions`` ``(B, N, 3)``, no copy) and the pairs that count ``(B, N, N)``
-    (both UAVs real; ``uav_mask`` ``(B, N)``, ``None``: all)."""
+    (two different UAVs, both real; ``uav_mask`` ``(B, N)``, ``None``: all)."""
     b, n = positions.shape[:2]
     seen = np.broadcast_to(positions[:, None, :, :], (b, n, n, 3))
+    others = ~np.eye(n, dtype=bool)[None]
     if uav_mask is None:
-        return seen, np.ones((b, n, n), dtype=bool)
-    return seen, np.asarray(uav_mask[:, :, None] & uav_mask[:, None, :])
+        return seen, np.broadcast_to(others, (b, n, n)).copy()
+    return seen, np.asarray(uav_mask[:, :, None] & uav_mask[:, None, :] & others)
 
 
 def collision_term(
