@@ -15,7 +15,8 @@ from matplotlib.figure import Figure
 
 import uavform
 from uavform import Run, Scenario
-from uavform.figures.plots import FIGURES, obstacle_regions, snapshot_times
+from uavform.figures.plots import FIGURES
+from uavform.figures.snapshots import obstacle_regions, snapshot_times
 from uavform.figures.workers import save_figures
 from uavform.results.metrics import METRIC_DESCRIPTIONS
 from uavform.results.report import FIGURE_CAPTIONS, render_report

@@ -29,10 +29,11 @@ from uavform.compare.variants import (
     parse_variants,
     user_variant,
 )
-from uavform.config.scenario import ScenarioError, load_scenario, parse_override
+from uavform.config.scenario import Scenario, ScenarioError, load_scenario, parse_override
 from uavform.output.folder import output_path_problem
 from uavform.sweep.engines import Engine, InlineEngine, LocalEngine
 from uavform.sweep.runner import Tally
+from uavform.sweep.spec import SweepPlan
 from uavform.sweep.store import StoreError
 
 __all__ = ["compare"]
@@ -127,22 +128,7 @@ def compare(
     sc = load_scenario(scenario, dict(parse_override(s) for s in sets))
     if runs is not None and sweep_file is None:
         raise ScenarioError(["error: --runs: needs --sweep"])
-    plan = None
-    if sweep_file is not None:
-        from uavform.sweep.spec import load_sweep
-
-        plan = load_sweep(sweep_file, base_override=sc)
-        from uavform.compare.sweep import variant_plan
-
-        for entry in names:  # every variant must take the sweep's runs, before anything runs
-            try:
-                variant_plan(plan, entry, runs)
-            except ScenarioError as exc:
-                name = entry if isinstance(entry, str) else entry.name
-                raise ScenarioError(
-                    [f"error: {sweep_file}: variant {name}: {line.removeprefix('error: ')}"
-                     for line in exc.lines]
-                ) from None  # fmt: skip
+    plan = None if sweep_file is None else _sweep_plan(sweep_file, sc, names, runs)
     folder = out if out is not None else Path("runs") / f"compare-{sc.name}"
     problem = output_path_problem(folder)
     if problem is not None:
@@ -209,3 +195,24 @@ def _summary(data: dict[str, Any]) -> None:
 
 def _num(x: float | None) -> str:
     return "–" if x is None else f"{x:.2f}"
+
+
+def _sweep_plan(
+    sweep_file: Path, sc: Scenario, names: list[str | Variant], runs: int | None
+) -> SweepPlan:
+    """The sweep of ``--sweep`` on ``sc``, checked to take every variant's runs before
+    anything runs."""
+    from uavform.compare.sweep import variant_plan
+    from uavform.sweep.spec import load_sweep
+
+    plan = load_sweep(sweep_file, base_override=sc)
+    for entry in names:
+        try:
+            variant_plan(plan, entry, runs)
+        except ScenarioError as exc:
+            name = entry if isinstance(entry, str) else entry.name
+            raise ScenarioError(
+                [f"error: {sweep_file}: variant {name}: {line.removeprefix('error: ')}"
+                 for line in exc.lines]
+            ) from None  # fmt: skip
+    return plan

@@ -16,7 +16,7 @@ from uavform.disturbances.record import DISTURBANCE_METRICS
 from uavform.results.metrics import METRIC_DESCRIPTIONS
 
 if TYPE_CHECKING:
-    from uavform.config.scenario import Reference
+    from uavform.config.sections import Reference
     from uavform.results.run import Run
 
 __all__ = ["FIGURE_CAPTIONS", "format_value", "render_report"]

@@ -17,7 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from uavform.config.scenario import Obstacle, Scenario
+from uavform.config.scenario import Scenario
+from uavform.config.sections import Obstacle
 
 __all__ = [
     "Corridor",

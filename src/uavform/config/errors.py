@@ -1,0 +1,120 @@
+"""Scenario errors: one ``error: FILE: FIELD: RULE (got VALUE)`` line per problem.
+
+Contract: :class:`ScenarioError` carries the lines; the helpers here turn pydantic's
+validation errors and the cross-field problems of :mod:`uavform.config.scenario` into them,
+naming ``--set`` as the source when an override is involved.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from pydantic import ValidationError
+
+__all__ = [
+    "CrossFieldError",
+    "Problem",
+    "ScenarioError",
+    "format_errors",
+    "overridden",
+    "problem_lines",
+]
+
+
+class ScenarioError(ValueError):
+    """Bad scenario input. ``lines`` holds one ``error: FILE: FIELD: RULE`` line per problem."""
+
+    def __init__(self, lines: list[str]):
+        super().__init__("\n".join(lines))
+        self.lines = lines
+
+
+#: A cross-field problem: the field to name, the rule broken, and every field the rule reads.
+Problem = tuple[str, str, tuple[str, ...]]
+
+
+class CrossFieldError(ValueError):
+    """Raised by :meth:`Scenario._cross_checks` with every problem it found."""
+
+    def __init__(self, problems: list[Problem]):
+        super().__init__("; ".join(f"{f}: {r}" for f, r, _ in problems))
+        self.problems = problems
+
+
+# -- error messages -----------------------------------------------------------------------------
+_RULES = {
+    "greater_than": "must be > {gt}",
+    "greater_than_equal": "must be >= {ge}",
+    "less_than": "must be < {lt}",
+    "less_than_equal": "must be <= {le}",
+    "finite_number": "must be a finite number",
+    "float_type": "must be a number",
+    "int_type": "must be an integer",
+    "string_type": "must be a string",
+    "bool_type": "must be true or false",
+    "extra_forbidden": "unknown key",
+    "missing": "is required",
+    "string_pattern_mismatch": "must match {pattern}",
+    "model_type": "must be a table",
+    "dict_type": "must be a table",
+    "tuple_type": "must be an array",
+    "list_type": "must be an array",
+}
+
+
+def _field_name(loc: tuple[int | str, ...]) -> str:
+    return ".".join(str(p) for p in loc) or "<top level>"
+
+
+def format_errors(exc: ValidationError, source: str, from_overrides: set[str]) -> list[str]:
+    lines = []
+    for err in exc.errors():
+        ctx = err.get("ctx") or {}
+        inner = ctx.get("error")
+        if isinstance(inner, CrossFieldError):
+            problems = inner.problems
+        else:
+            loc = tuple(p for p in err["loc"] if not str(p).startswith("function-"))
+            kind = err["type"]
+            if kind == "missing" and loc and isinstance(loc[-1], int):
+                loc, kind = loc[:-1], "too_short"  # a short fixed-length array
+                ctx = {"min_length": int(err["loc"][-1]) + 1, "actual_length": len(err["input"])}
+            if kind in ("too_short", "too_long"):
+                rule = f"must have {_expected_length(ctx)} items (got {ctx.get('actual_length')})"
+            elif kind == "value_error":
+                rule = str(inner) if inner is not None else err["msg"]
+            else:
+                rule = _RULES.get(kind, err["msg"]).format(
+                    **{k: f"{v:g}" if isinstance(v, float) else v for k, v in ctx.items()}
+                )
+            if kind not in ("missing", "too_short", "too_long") and "input" in err:
+                rule += f" (got {_show(err['input'])})"
+            problems = [(_field_name(loc), rule, (_field_name(loc),))]
+        lines.extend(problem_lines(problems, source, from_overrides))
+    return lines
+
+
+def problem_lines(problems: list[Problem], source: str, from_overrides: set[str]) -> list[str]:
+    """``error: SOURCE: FIELD: RULE`` lines; SOURCE is ``--set`` when an override is involved."""
+    lines = []
+    for field, rule, involved in problems:
+        by_set = any(overridden(f, from_overrides) for f in involved)
+        lines.append(f"error: {'--set' if by_set else source}: {field}: {rule}")
+    return lines
+
+
+def _expected_length(ctx: Mapping[str, Any]) -> str:
+    lo, hi = ctx.get("min_length"), ctx.get("max_length")
+    return str(lo if lo is not None else hi)
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, dict):
+        return "a table"
+    text = repr(list(value) if isinstance(value, tuple) else value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def overridden(field: str, keys: set[str]) -> bool:
+    return any(field == k or field.startswith(k + ".") or k.startswith(field + ".") for k in keys)
