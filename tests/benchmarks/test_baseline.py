@@ -14,7 +14,7 @@ import pytest
 
 import uavform
 
-BASELINE = Path(__file__).resolve().parents[1] / "benchmarks" / "baseline.py"
+BASELINE = Path(__file__).resolve().parents[2] / "benchmarks" / "baseline.py"
 
 
 @pytest.fixture(scope="module")

@@ -370,7 +370,7 @@ def test_d_min_must_stay_below_the_reach_of_repulsion(other: str) -> None:
 
 
 def test_scenario_reference_documents_every_field() -> None:
-    doc = (Path(__file__).parents[1] / "docs" / "scenario.md").read_text(encoding="utf-8")
+    doc = (Path(__file__).parents[2] / "docs" / "scenario.md").read_text(encoding="utf-8")
     for section in ("simulation", "leader", "formation", "detection", "control"):
         model = type(getattr(uavform.Scenario(), section))
         assert f"[{section}]" in doc
