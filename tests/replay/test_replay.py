@@ -19,9 +19,8 @@ from uavform import load_run, load_scenario, simulate
 from uavform.cli.main import main
 from uavform.output.folder import write_run_folder
 from uavform.replay import ReplayLimits, frame_indices, render_replay, replay_data, uav_subset
-from uavform.replay.data import clearance_at, separation_at
 from uavform.replay.page import json_for_html
-from uavform.results.metrics import mode_windows, separation_series
+from uavform.results.metrics import clearance_of, mode_windows, separation_of, separation_series
 from uavform.world.spheres import Spheres
 
 SHORT = ["--set", "simulation.duration=2.0"]
@@ -80,15 +79,15 @@ def test_separation_by_kd_tree_equals_all_pairs() -> None:
     expected = np.array(
         [np.sqrt(((q[:, None] - q[None]) ** 2).sum(-1))[np.triu_indices(1200, 1)].min() for q in p]
     )
-    assert np.allclose(separation_at(p), expected)
-    assert separation_at(p)[1] == 0.0
+    assert np.allclose(separation_of(p), expected)
+    assert separation_of(p)[1] == 0.0
 
 
 def test_clearance_is_the_nearest_surface() -> None:
     sc = load_scenario("open-field", {"obstacles": [{"center": [500.0, 0.0, 20.0], "radius": 5.0}]})
     p = np.array([[[510.0, 0.0, 20.0], [500.0, 30.0, 20.0]]])
-    assert clearance_at(p, sc).tolist() == [5.0]
-    assert clearance_at(p, load_scenario("open-field")).tolist() == [np.inf]
+    assert clearance_of(p, sc).min(axis=1, initial=np.inf).tolist() == [5.0]
+    assert clearance_of(p, load_scenario("open-field")).min(axis=1).tolist() == [np.inf]
 
 
 def test_clearance_matches_the_direct_distances_in_a_forest() -> None:
@@ -98,7 +97,7 @@ def test_clearance_matches_the_direct_distances_in_a_forest() -> None:
     centers = np.array([o.center for o in sc.obstacles])
     radii = np.array([o.radius for o in sc.obstacles])
     direct = Spheres(centers, radii, np.ones(len(radii), bool)).distances(p).min(axis=(1, 2))
-    assert np.allclose(clearance_at(p, sc), direct, atol=1e-6)
+    assert np.allclose(clearance_of(p, sc).min(axis=1, initial=np.inf), direct, atol=1e-6)
 
 
 # -- the embedded data ----------------------------------------------------------------------

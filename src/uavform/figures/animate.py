@@ -27,8 +27,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from uavform.figures import style as ps
-from uavform.replay.data import clearance_at, separation_at
-from uavform.results.metrics import mode_windows
+from uavform.results.metrics import clearance_of, mode_windows, separation_of
 
 if TYPE_CHECKING:
     from uavform.results.run import Run
@@ -101,8 +100,8 @@ class _Scene:
         self.is3d = view == "3d"
         self.k = _sample_index(run.t, times) if len(run.t) > 1 else np.zeros(len(times), int)
         pos = run.position[self.k]
-        self.sep = separation_at(pos)
-        self.clear = clearance_at(pos, run.scenario)
+        self.sep = separation_of(pos)
+        self.clear = clearance_of(pos, run.scenario).min(axis=1, initial=np.inf)
         self.windows = mode_windows(run.t, run.mode)
         self.colors = to_rgba_array(ps.uav_colors(run.count))
         lo, hi = ps.data_extent(run, [0, 1, 2])

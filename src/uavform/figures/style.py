@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.results.metrics import mode_windows
+from uavform.world.spheres import Spheres
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -138,10 +139,8 @@ def leader_frame(scenario: Scenario) -> tuple[Array, Array, Array]:
 
 def obstacle_arrays(scenario: Scenario) -> tuple[Array, Array]:
     """Obstacle centres ``(M, 3)`` m and radii ``(M,)`` m (``M = 0`` gives empty arrays)."""
-    obs = scenario.obstacles
-    centers = np.array([o.center for o in obs], dtype=np.float64).reshape(-1, 3)
-    radii = np.array([o.radius for o in obs], dtype=np.float64)
-    return centers, radii
+    world = Spheres.of_scenario(scenario)
+    return world.centers, world.radii
 
 
 def shade_single_file(ax: Axes, run: Run, *, label: bool = True) -> None:

@@ -21,19 +21,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.figures import style as ps
-from uavform.model.geometry import min_pair_distance
-from uavform.results.metrics import mode_windows
+from uavform.results.metrics import clearance_of, mode_windows, separation_of
+from uavform.world.spheres import Spheres
 
 if TYPE_CHECKING:
-    from uavform.config.scenario import Scenario
     from uavform.results.run import Run
 
 __all__ = [
     "ReplayLimits",
-    "clearance_at",
     "frame_indices",
     "replay_data",
-    "separation_at",
     "uav_subset",
 ]
 
@@ -95,48 +92,6 @@ def frame_indices(t: Array, shown: int, limits: ReplayLimits) -> NDArray[np.int6
     return idx
 
 
-def separation_at(positions: Array) -> Array:
-    """Minimum distance between two UAVs at each given sample, m.
-
-    ``positions``: m, ``(F, N, 3)`` → ``(F,)``; ``NaN`` when ``N < 2``. Few pairs: all of them
-    at once; many: a k-d tree per sample, ``O(N log N)``, so a 1,000-UAV swarm costs
-    milliseconds per frame.
-    """
-    n_f, n = positions.shape[:2]
-    if n < 2 or n_f * n * n <= 4_000_000:
-        return min_pair_distance(positions)
-    from scipy.spatial import cKDTree  # imported here: it costs ~0.4 s, small runs never need it
-
-    out = np.empty(n_f)
-    for f in range(n_f):
-        dist, _ = cKDTree(positions[f]).query(positions[f], k=2)
-        out[f] = float(dist[:, 1].min())
-    return out
-
-
-def clearance_at(positions: Array, scenario: Scenario) -> Array:
-    """Smallest obstacle clearance ``min_ij d_ij`` at each given sample, m.
-
-    ``positions``: m, ``(F, N, 3)`` → ``(F,)``; ``+inf`` when there are no obstacles. Distances
-    come from ``|p|² + |c|² − 2 p·c`` (one matrix product per chunk of samples, so a 1,000-UAV
-    swarm in a 240-tree forest takes a fraction of a second), good to well below a millimetre
-    at the scale of a scenario; memory stays about ``8 · 10⁶`` distances per chunk.
-    """
-    n_f, n = positions.shape[:2]
-    centers, radii = ps.obstacle_arrays(scenario)
-    if radii.size == 0:
-        return np.full(n_f, np.inf)
-    c2 = np.einsum("ij,ij->i", centers, centers)
-    out = np.empty(n_f)
-    chunk = max(1, 8_000_000 // max(n * radii.size, 1))
-    for a in range(0, n_f, chunk):
-        p = positions[a : a + chunk].reshape(-1, 3)
-        d2 = np.einsum("ij,ij->i", p, p)[:, None] + c2[None, :] - 2.0 * (p @ centers.T)
-        surface = np.sqrt(np.maximum(d2, 0.0)) - radii[None, :]
-        out[a : a + chunk] = surface.reshape(-1, n, radii.size).min(axis=(1, 2))
-    return out
-
-
 def _b64(a: NDArray[Any]) -> str:
     return base64.b64encode(np.ascontiguousarray(a, dtype="<f4").tobytes()).decode("ascii")
 
@@ -166,7 +121,8 @@ def replay_data(
     uavs = uav_subset(run.count, limits)
     frames = frame_indices(run.t, len(uavs), limits)
     pos_all = run.position[frames]  # every UAV: the live measures cover those not drawn too
-    centers, radii = ps.obstacle_arrays(sc)
+    world = Spheres.of_scenario(sc)
+    centers, radii = world.centers, world.radii
     lo, hi = ps.data_extent(run, [0, 1, 2])
     colors = ps.uav_colors(run.count)
     return {
@@ -182,8 +138,8 @@ def replay_data(
         "position": _b64(pos_all[:, uavs]),
         "desired": _b64(run.desired_position[frames][:, uavs]),
         "leader": _b64(run.leader_position[frames]),
-        "separation": _finite(separation_at(pos_all)),
-        "clearance": _finite(clearance_at(pos_all, sc)),
+        "separation": _finite(separation_of(pos_all)),
+        "clearance": _finite(clearance_of(pos_all, sc).min(axis=1, initial=np.inf)),
         "min_separation": _metric(metrics, "min_separation"),
         "min_clearance": _metric(metrics, "min_obstacle_clearance"),
         "mode_windows": mode_windows(run.t, run.mode),

@@ -18,6 +18,7 @@ from uavform.model.geometry import min_pair_distance
 from uavform.world.spheres import Spheres
 
 if TYPE_CHECKING:
+    from uavform.config.scenario import Scenario
     from uavform.results.run import Run
 
 __all__ = [
@@ -86,12 +87,17 @@ LARGE_FORMATION = 256
 
 
 def separation_series(run: Run) -> Array:
-    """Minimum pairwise distance ``min_{i<m} ‖p_i − p_m‖`` per sample, m, ``(K+1,)``.
+    """Minimum pairwise distance ``min_{i<m} ‖p_i − p_m‖`` per recorded sample, m,
+    ``(K+1,)`` (see :func:`separation_of`)."""
+    return separation_of(run.position)
+
+
+def separation_of(pos: Array) -> Array:
+    """Minimum pairwise distance per sample of positions ``pos`` m ``(F, N, 3)``, m, ``(F,)``.
 
     ``NaN`` everywhere when ``N = 1`` (no pairs). Large formations find each UAV's nearest
     neighbour in a k-d tree and measure those pairs as the small ones do (same rounding).
     """
-    pos = run.position
     if pos.shape[1] <= LARGE_FORMATION:
         return min_pair_distance(pos)
     from scipy.spatial import cKDTree  # only for large formations: scipy loads slowly
@@ -108,23 +114,27 @@ def separation_series(run: Run) -> Array:
 
 
 def clearance_series(run: Run) -> Array:
-    """Obstacle clearance ``min_j d_ij(k)`` per sample and UAV, m, ``(K+1, N)``.
+    """Obstacle clearance ``min_j d_ij(k)`` per recorded sample and UAV, m, ``(K+1, N)`` (see
+    :func:`clearance_of`)."""
+    return clearance_of(run.position, run.scenario)
+
+
+def clearance_of(pos: Array, scenario: Scenario) -> Array:
+    """Obstacle clearance ``min_j d_ij`` of positions ``pos`` m ``(F, N, 3)`` among the
+    scenario's spheres, m, ``(F, N)``.
 
     ``+inf`` everywhere when the scenario has no obstacles. Computed a chunk of UAV-samples at
     a time (at most about 10⁶ UAV–obstacle pairs), so a swarm's memory stays small.
     """
-    obs = run.scenario.obstacles
-    if not obs:
-        return np.full(run.position.shape[:2], np.inf)
-    centers = np.array([o.center for o in obs], dtype=np.float64)
-    radii = np.array([o.radius for o in obs], dtype=np.float64)
-    world = Spheres(centers, radii, np.ones(len(obs), dtype=bool))
-    flat = run.position.reshape(-1, 3)
+    world = Spheres.of_scenario(scenario)
+    if not world.radii.size:
+        return np.full(pos.shape[:2], np.inf)
+    flat = pos.reshape(-1, 3)
     out = np.empty(len(flat))
-    step = max(1, 1_000_000 // len(obs))
+    step = max(1, 1_000_000 // world.radii.size)
     for a in range(0, len(flat), step):
         out[a : a + step] = world.distances(flat[a : a + step]).min(axis=-1)
-    return out.reshape(run.position.shape[:2])
+    return out.reshape(pos.shape[:2])
 
 
 def mode_windows(t: Array, mode: NDArray[np.bool_]) -> list[list[float]]:

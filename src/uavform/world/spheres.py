@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
+from uavform.config.scenario import Scenario
 from uavform.world.contract import Frame, World
 
 __all__ = ["Spheres"]
@@ -34,6 +35,15 @@ class Spheres(World):
     def from_params(cls, params: BatchParams) -> Spheres:
         """The obstacles of a batch of scenarios."""
         return cls(params.centers, params.radii, params.mask)
+
+    @classmethod
+    def of_scenario(cls, scenario: Scenario) -> Spheres:
+        """One scenario's spheres, unbatched: ``centers`` ``(M, 3)``, ``radii`` ``(M,)`` m
+        (for the measures and figures of a single run; :meth:`distances` takes them)."""
+        obs = scenario.obstacles
+        centers = np.array([o.center for o in obs], dtype=np.float64).reshape(-1, 3)
+        radii = np.array([o.radius for o in obs], dtype=np.float64)
+        return cls(centers, radii, np.ones(len(obs), dtype=bool))
 
     @property
     def mask(self) -> Mask:
