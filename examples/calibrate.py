@@ -4,7 +4,7 @@ The paper (seed/000_611c62f881d96acd.txt) gives Table 1 but not the sample time 
 regularisation distance d_min, the leader-speed law constants (λ_s, E_th, L), the detection
 window (R_det, W_det), the single-file spacing O_L, the flight height or the obstacle layout.
 This script searches those with ``scipy.optimize.differential_evolution`` — every candidate
-of a generation is simulated in one vectorised :func:`uavform.engine.loop.run_batch` pass — and
+of a generation is simulated in one vectorised :func:`uavform.simulate_batch` pass — and
 scores each against the paper's Table 2, Fig. 5 and the settling described for Figs. 6–8
 (see ``TARGETS``). Table 1 is never touched and nothing in the model changes.
 
@@ -42,9 +42,7 @@ from numpy.typing import NDArray
 from scipy.optimize import differential_evolution
 
 import uavform
-from uavform.config.batch import BatchParams
 from uavform.config.scenario import Scenario, ScenarioError
-from uavform.engine.loop import run_batch, runs_from_recording
 
 Array = NDArray[np.float64]
 
@@ -261,8 +259,8 @@ class Evaluator:
             idx = valid[start : start + self.chunk]
             group = [scenarios[i] for i in idx]
             ok = [s for s in group if s is not None]
-            rec = run_batch(BatchParams.from_scenarios(ok))
-            for i, run in zip(idx, runs_from_recording(rec, ok), strict=True):
+            runs = uavform.simulate_batch(ok, backend="numpy")
+            for i, run in zip(idx, runs, strict=True):
                 m = run.metrics()
                 out[i] = (score(m, run.t, run.mode, self.dt), m)
         self.evaluations += len(xs)

@@ -188,7 +188,7 @@ def compare_scenario(
 
         t0 = time.perf_counter()
         made = None if variant.controller is None else variant.controller.make()
-        run = simulate(sc, bar, backend="numpy", controller=made)
+        run = simulate(sc, progress=bar, backend="numpy", controller=made)
         wall = time.perf_counter() - t0
         out.append(VariantResult(name, run, run.metrics(), wall, variant))
     return out

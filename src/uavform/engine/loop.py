@@ -177,8 +177,8 @@ def _run_fused(
 
 def run_batch(
     scenarios: Sequence[Scenario],
-    progress: Progress | None = None,
     *,
+    progress: Progress | None = None,
     controller: Controller | None = None,
     vehicle: Vehicle | None = None,
     world: World | None = None,
@@ -206,8 +206,8 @@ def run_batch(
 
 def simulate_batch(
     scenarios: Sequence[Scenario],
-    progress: Progress | None = None,
     *,
+    progress: Progress | None = None,
     controller: Controller | None = None,
     vehicle: Vehicle | None = None,
     world: World | None = None,
@@ -242,7 +242,7 @@ def simulate_batch(
         custom=controller is not None or vehicle is not None or world is not None,
     )  # fmt: skip
     rec = run_batch(
-        scenarios, progress, controller=controller, vehicle=vehicle, world=world,
+        scenarios, progress=progress, controller=controller, vehicle=vehicle, world=world,
         every=record_every, record=not metrics_only, backend=backend,
     )  # fmt: skip
     return runs_from_recording(rec, scenarios)
@@ -250,8 +250,8 @@ def simulate_batch(
 
 def simulate(
     scenario: Scenario,
-    progress: Progress | None = None,
     *,
+    progress: Progress | None = None,
     controller: Controller | None = None,
     vehicle: Vehicle | None = None,
     world: World | None = None,
@@ -265,6 +265,6 @@ def simulate(
     other options are those of :func:`simulate_batch`.
     """
     return simulate_batch(
-        [scenario], progress, controller=controller, vehicle=vehicle, world=world,
+        [scenario], progress=progress, controller=controller, vehicle=vehicle, world=world,
         record_every=record_every, metrics_only=metrics_only, backend=backend,
     )[0]  # fmt: skip
