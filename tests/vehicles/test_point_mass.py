@@ -113,3 +113,25 @@ def test_a_users_vehicle_with_actuator_lag_is_refused() -> None:
     sc = uavform.load_scenario("examples/disturbed.toml", {"simulation.duration": 1.0})
     with pytest.raises(ValueError, match="actuator"):
         uavform.simulate(sc, vehicle=_Saturated())
+
+
+def test_a_users_vehicle_flies_under_wind_noise_and_a_failure() -> None:
+    """Disturbances sit around any vehicle: the wind reaches it as ``a_ext`` and a failed
+    UAV holds its velocity whatever the vehicle would have done."""
+    sc = uavform.load_scenario(
+        "examples/disturbed.toml",
+        {"simulation.duration": 3.0, "disturbances.actuator.lag": 0.0,
+         "disturbances.failure.time": 1.0},
+    )  # fmt: skip
+    seen: list[bool] = []
+
+    class Recording(_Saturated):
+        def step(self, p, v, u, a_ext, dt):  # type: ignore[no-untyped-def]
+            seen.append(a_ext is not None and bool(np.abs(a_ext).max() > 0.0))
+            return super().step(p, v, u, a_ext, dt)
+
+    run = uavform.simulate(sc, vehicle=Recording())
+    assert all(seen) and len(seen) >= sc.steps
+    failed = sc.disturbances.failure.uav  # type: ignore[union-attr]
+    k = int(round(1.0 / sc.simulation.dt))
+    np.testing.assert_array_equal(run.velocity[k + 1 :, failed], run.velocity[k:-1, failed])
