@@ -133,5 +133,5 @@ def test_a_users_vehicle_flies_under_wind_noise_and_a_failure() -> None:
     run = uavform.simulate(sc, vehicle=Recording())
     assert all(seen) and len(seen) >= sc.steps
     failed = sc.disturbances.failure.uav  # type: ignore[union-attr]
-    k = int(round(1.0 / sc.simulation.dt))
+    k = round(1.0 / sc.simulation.dt)
     np.testing.assert_array_equal(run.velocity[k + 1 :, failed], run.velocity[k:-1, failed])
