@@ -20,7 +20,7 @@ from uavform.cli.main import main
 from uavform.output.folder import write_run_folder
 from uavform.replay import ReplayLimits, frame_indices, render_replay, replay_data, uav_subset
 from uavform.replay.page import json_for_html
-from uavform.results.metrics import clearance_of, mode_windows, separation_of, separation_series
+from uavform.results.series import clearance_of, mode_windows, separation_of, separation_series
 from uavform.world.spheres import Spheres
 
 SHORT = ["--set", "simulation.duration=2.0"]

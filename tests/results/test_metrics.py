@@ -8,12 +8,10 @@ import numpy as np
 import pytest
 
 from uavform import Run, Scenario
-from uavform.results.metrics import (
-    SETTLE_TOL,
-    MetricsAccumulator,
-    SampleMeasures,
+from uavform.results.accumulator import SETTLE_TOL, MetricsAccumulator, SampleMeasures
+from uavform.results.metrics import compute_metrics
+from uavform.results.series import (
     clearance_series,
-    compute_metrics,
     mode_windows,
     position_errors,
     separation_series,
@@ -353,7 +351,7 @@ def test_no_stall_in_slot_or_without_repulsion() -> None:
 
 def test_large_formations_measure_separation_and_clearance_as_small_ones() -> None:
     from uavform.model.geometry import min_pair_distance
-    from uavform.results.metrics import LARGE_FORMATION
+    from uavform.results.series import LARGE_FORMATION
     from uavform.world.spheres import Spheres
 
     n = LARGE_FORMATION + 44

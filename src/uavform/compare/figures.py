@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 
 from uavform.compare.variants import VariantResult
 from uavform.figures import style as ps
-from uavform.results.metrics import clearance_series, position_errors, separation_series
+from uavform.results.series import clearance_series, position_errors, separation_series
 
 __all__ = [
     "COMPARE_FIGURES",

@@ -21,7 +21,7 @@ from uavform.config.batch import BatchParams
 from uavform.engine.model import ModelSample, measure_sample
 from uavform.engine.numba import step as kernels
 from uavform.model.forces import tracking_term
-from uavform.results.metrics import SampleMeasures, UavReducer
+from uavform.results.accumulator import SampleMeasures, UavReducer
 
 if TYPE_CHECKING:
     from uavform.config.scenario import Scenario

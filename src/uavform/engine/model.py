@@ -31,7 +31,7 @@ from uavform.disturbances.layer import DisturbanceLayer
 from uavform.engine.sample import Sample
 from uavform.model.forces import exact_views, tracking_term
 from uavform.model.geometry import min_pair_distance
-from uavform.results.metrics import SampleMeasures, UavReducer, close_pairs
+from uavform.results.accumulator import SampleMeasures, UavReducer, close_pairs
 from uavform.vehicles.contract import Vehicle, VehicleStep
 from uavform.world.contract import World
 

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from uavform.config.batch import BatchParams
 from uavform.config.scenario import Scenario
 from uavform.disturbances.layer import DisturbanceLayer
-from uavform.results.metrics import MetricsAccumulator
+from uavform.results.accumulator import MetricsAccumulator
 from uavform.results.provenance import run_provenance
 from uavform.results.run import Run
 

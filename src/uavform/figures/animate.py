@@ -27,7 +27,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from uavform.figures import style as ps
-from uavform.results.metrics import clearance_of, mode_windows, separation_of
+from uavform.results.series import clearance_of, mode_windows, separation_of
 
 if TYPE_CHECKING:
     from uavform.results.run import Run

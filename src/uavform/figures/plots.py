@@ -22,14 +22,14 @@ from matplotlib.ticker import MaxNLocator
 from uavform.figures import style as ps
 from uavform.figures.disturbances import plot_disturbances
 from uavform.figures.snapshots import plot_snapshots
-from uavform.results.metrics import (
+from uavform.results.run import Run
+from uavform.results.series import (
     clearance_series,
     position_errors,
     separation_series,
     velocity_errors,
 )
-from uavform.results.metrics import mode_windows as _mode_windows
-from uavform.results.run import Run
+from uavform.results.series import mode_windows as _mode_windows
 
 __all__ = [
     "FIGURES",

@@ -16,8 +16,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from uavform.figures import style as ps
-from uavform.results.metrics import position_errors
 from uavform.results.run import Run
+from uavform.results.series import position_errors
 
 __all__ = ["Snapshot", "obstacle_regions", "plot_snapshots", "snapshot_times"]
 

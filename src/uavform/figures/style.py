@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uavform.results.metrics import mode_windows
+from uavform.results.series import mode_windows
 from uavform.world.spheres import Spheres
 
 if TYPE_CHECKING:

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.figures import style as ps
-from uavform.results.metrics import clearance_of, mode_windows, separation_of
+from uavform.results.series import clearance_of, mode_windows, separation_of
 from uavform.world.spheres import Spheres
 
 if TYPE_CHECKING:

@@ -42,7 +42,7 @@ from uavform.engine.numba.terms import (
     sq3,
 )
 from uavform.model.geometry import offsets_to_world
-from uavform.results.metrics import SETTLE_TOL, MetricsAccumulator, stall_samples
+from uavform.results.accumulator import SETTLE_TOL, MetricsAccumulator, stall_samples
 
 __all__ = ["CHUNK", "FusedTotals", "fits", "run_fused"]
 
@@ -103,7 +103,7 @@ def _measure(
     need: int, tot_f: Array, tot_i: Index, mode_series: Mask, pos_series: Array,
 ) -> None:  # fmt: skip
     """The measures of sample ``k`` of member ``b`` into its totals (see
-    :class:`uavform.results.metrics.MetricsAccumulator`, whose per-sample semantics this
+    :class:`uavform.results.accumulator.MetricsAccumulator`, whose per-sample semantics this
     follows)."""
     kp, kv, d_col = sc[b, S_KP], sc[b, S_KV], sc[b, S_DCOL]
     l0, l1, l2 = p_l[b, 0], p_l[b, 1], p_l[b, 2]

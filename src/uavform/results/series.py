@@ -1,0 +1,127 @@
+"""Per-sample series of a recorded run: tracking errors, separation, clearance, windows.
+
+Contract: pure functions of a :class:`~uavform.results.run.Run` (or of its positions),
+time first, SI units; the measures (:mod:`uavform.results.metrics`), the figures, the replay
+and the animation all read these, so every picture shows the numbers ``metrics.json`` holds.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavform.model.geometry import min_pair_distance
+from uavform.world.spheres import Spheres
+
+if TYPE_CHECKING:
+    from uavform.config.scenario import Scenario
+    from uavform.results.run import Run
+
+__all__ = [
+    "LARGE_FORMATION",
+    "clearance_of",
+    "clearance_series",
+    "mode_windows",
+    "position_errors",
+    "separation_of",
+    "separation_series",
+    "settle_time",
+    "velocity_errors",
+]
+
+Array = NDArray[np.float64]
+
+
+def position_errors(run: Run) -> Array:
+    """``‖p_i(k) − p_i^d(k)‖``, m, shape ``(K+1, N)``."""
+    return np.asarray(np.linalg.norm(run.position - run.desired_position, axis=-1))
+
+
+def velocity_errors(run: Run) -> Array:
+    """``‖v_i(k) − v_l(k)‖``, m/s, shape ``(K+1, N)``."""
+    return np.asarray(np.linalg.norm(run.velocity - run.leader_velocity[:, None, :], axis=-1))
+
+
+#: Above this many UAVs the per-sample measures of a recorded run look for near pairs in a
+#: k-d tree and take the obstacles in chunks, instead of ``(K+1, N, N)`` or ``(K+1, N, M, 3)``
+#: arrays (a 10⁵-UAV run would need tens of GB).
+LARGE_FORMATION = 256
+
+
+def separation_series(run: Run) -> Array:
+    """Minimum pairwise distance ``min_{i<m} ‖p_i − p_m‖`` per recorded sample, m,
+    ``(K+1,)`` (see :func:`separation_of`)."""
+    return separation_of(run.position)
+
+
+def separation_of(pos: Array) -> Array:
+    """Minimum pairwise distance per sample of positions ``pos`` m ``(F, N, 3)``, m, ``(F,)``.
+
+    ``NaN`` everywhere when ``N = 1`` (no pairs). Large formations find each UAV's nearest
+    neighbour in a k-d tree and measure those pairs as the small ones do (same rounding).
+    """
+    if pos.shape[1] <= LARGE_FORMATION:
+        return min_pair_distance(pos)
+    from scipy.spatial import cKDTree  # only for large formations: scipy loads slowly
+
+    out = np.empty(len(pos))
+    for k, p in enumerate(pos):
+        if not np.isfinite(p).all():
+            out[k] = np.nan
+            continue
+        _, idx = cKDTree(p).query(p, k=2)
+        diff = p - p[idx[:, 1]]
+        out[k] = float(np.sqrt(np.einsum("ij,ij->i", diff, diff)).min())
+    return out
+
+
+def clearance_series(run: Run) -> Array:
+    """Obstacle clearance ``min_j d_ij(k)`` per recorded sample and UAV, m, ``(K+1, N)`` (see
+    :func:`clearance_of`)."""
+    return clearance_of(run.position, run.scenario)
+
+
+def clearance_of(pos: Array, scenario: Scenario) -> Array:
+    """Obstacle clearance ``min_j d_ij`` of positions ``pos`` m ``(F, N, 3)`` among the
+    scenario's spheres, m, ``(F, N)``.
+
+    ``+inf`` everywhere when the scenario has no obstacles. Computed a chunk of UAV-samples at
+    a time (at most about 10⁶ UAV–obstacle pairs), so a swarm's memory stays small.
+    """
+    world = Spheres.of_scenario(scenario)
+    if not world.radii.size:
+        return np.full(pos.shape[:2], np.inf)
+    flat = pos.reshape(-1, 3)
+    out = np.empty(len(flat))
+    step = max(1, 1_000_000 // world.radii.size)
+    for a in range(0, len(flat), step):
+        out[a : a + step] = world.distances(flat[a : a + step]).min(axis=-1)
+    return out.reshape(pos.shape[:2])
+
+
+def mode_windows(t: Array, mode: NDArray[np.bool_]) -> list[list[float]]:
+    """Intervals ``[t_on, t_off]`` (s) of consecutive single-file samples.
+
+    ``t_on`` is the first sample with ``χ = 1``; ``t_off`` the first sample after it with
+    ``χ = 0`` (the last sample's time if the run ends in single file). ``t``, ``mode``: ``(K+1,)``.
+    """
+    m = np.asarray(mode, dtype=np.int8)
+    edges = np.diff(np.concatenate(([0], m, [0])))
+    on = np.flatnonzero(edges == 1)
+    off = np.flatnonzero(edges == -1)
+    return [[float(t[a]), float(t[min(int(b), len(t) - 1)])] for a, b in zip(on, off, strict=True)]
+
+
+def settle_time(t: Array, errors: Array, tol: float) -> float:
+    """Earliest time after which every error stays below ``tol``, s.
+
+    ``errors``: ``(K+1, N)``. Returns ``t[0]`` when always below, ``inf`` when never settled by
+    the last sample.
+    """
+    above = np.flatnonzero((errors >= tol).any(axis=1))
+    if above.size == 0:
+        return float(t[0])
+    last = int(above[-1])
+    return float(t[last + 1]) if last + 1 < len(t) else float("inf")
