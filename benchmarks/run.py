@@ -293,6 +293,34 @@ class Bench:
                         "CPU-second)")
                 )  # fmt: skip
 
+    def stepped(self) -> None:
+        """A batch stepped one sample at a time from outside (as a learning environment or an
+        external controller does), against the whole-run loop's rate above."""
+        size = max(BATCH_SIZES)
+        members = self.batch_members(size)
+        n = members[0].formation.count
+        samples = min(members[0].steps + 1, 300)
+        for b in self.usable:
+            for measure in (True, False):
+                stepper = uavform.make_stepper(members, backend=b, measure=measure)  # type: ignore[arg-type]
+                for _ in range(20):  # warm: the kernels, and the serial/threaded choice
+                    stepper.step()
+
+                def go(stepper: uavform.Stepper = stepper) -> None:
+                    stepper.reset()
+                    for _ in range(samples):
+                        stepper.step()
+
+                t, cpu = best_time(go, self.s.repeats, budget=5.0)
+                rate = size * n * samples / t
+                how = "with the measures" if measure else "state only (measure=False)"
+                self.add(
+                    Row("batch", f"Stepper B={size}, one sample a call, {how}", b, rate,
+                        "agent-steps/s", self.ratio(rate),
+                        note=f"{t:.3g} s for reset + {samples} steps of {size}×{n} UAVs; "
+                        f"CPU {cpu:.3g} s")
+                )  # fmt: skip
+
     # swarm ---------------------------------------------------------------------------------
     def swarm(self) -> None:
         for b in self.backends:
@@ -559,6 +587,7 @@ def main(argv: list[str] | None = None) -> int:
         parts: list[tuple[str, Callable[[], None]]] = [
             ("paper", bench.paper),
             ("batch", bench.batch),
+            ("stepped", bench.stepped),
         ]
         if not args.skip_swarm:
             parts.append(("swarm", bench.swarm))

@@ -102,3 +102,30 @@ def test_a_disturbed_failed_uav_gets_no_command_even_when_one_is_given() -> None
     failed = sc.disturbances.failure.uav  # type: ignore[union-attr]
     assert not run.command[:, failed].any()
     assert (run.command[:, [i for i in range(5) if i != failed]] == 1.0).all()
+
+
+@pytest.mark.parametrize("name", ["paper", "examples/disturbed.toml"])
+def test_reset_starts_the_batch_again_exactly(name: str) -> None:
+    sc = uavform.load_scenario(name, {"simulation.duration": 0.5})
+    stepper = uavform.make_stepper([sc], record=True)
+    while not stepper.done:
+        stepper.step()
+    (first,) = stepper.runs()
+    stepper.reset()
+    assert stepper.k == 0 and not stepper.done
+    while not stepper.done:
+        stepper.step()
+    (again,) = stepper.runs()
+    np.testing.assert_array_equal(first.position, again.position)
+    np.testing.assert_array_equal(first.command, again.command)
+    assert first.metrics() == again.metrics()
+
+
+def test_without_measures_the_state_is_the_same() -> None:
+    scs = _scenarios()
+    a = uavform.make_stepper(scs, backend="numpy")
+    b = uavform.make_stepper(scs, backend="numpy", measure=False)
+    for _ in range(40):
+        a.step()
+        b.step()
+    np.testing.assert_array_equal(a.p, b.p)

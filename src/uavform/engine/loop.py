@@ -131,11 +131,13 @@ def make_stepper(
     backend: Backend = "auto",
     every: int = 1,
     record: bool = False,
+    measure: bool = True,
 ) -> Stepper:
     """A :class:`Stepper` over ``scenarios``, to be stepped from outside: ``controller``
     (``None``: the built-in one the scenarios describe), ``vehicle`` (``None``: the point
     mass) and ``world`` (``None``: the scenarios' spheres) as in :func:`simulate_batch`;
-    ``every``/``record`` choose the recorded samples."""
+    ``every``/``record`` choose the recorded samples; ``measure`` false skips the measures
+    (faster when only the state matters)."""
     if not scenarios:
         raise ValueError("`scenarios` must not be empty")
     params = BatchParams.from_scenarios(list(scenarios))
@@ -155,7 +157,7 @@ def make_stepper(
         chosen = builtin_controller(params) if controller is None else controller
         recorded = len(recorded_steps(params, every, record))
         model = ReferenceModel(params, world, chosen, _vehicle(params, vehicle), recorded)
-    return Stepper(scenarios, params, model, every=every, record=record)
+    return Stepper(scenarios, params, model, every=every, record=record, measure=measure)
 
 
 def _run_fused(

@@ -171,9 +171,12 @@ class ReferenceModel:
         self.controller_name = str(getattr(controller, "label", controller.name))
 
     def reset(self, scenarios: Sequence[Scenario]) -> None:
-        """Reset the controller and the vehicle for sample 0."""
+        """Reset the controller, the vehicle and the disturbances (their random streams
+        start again from the scenarios' seeds) for sample 0."""
         self.controller.reset(Setup(scenarios=tuple(scenarios), params=self.P, world=self.world))
         self.vehicle.reset(self.P)
+        if self.dist is not None:
+            self.dist = DisturbanceLayer(self.P, self.world, self.dist.rec.failed.shape[0])
 
     def sample(self, k: int, p: Array, v: Array, p_l: Array) -> ModelSample:
         """Everything of sample ``k`` from the true state ``p`` m, ``v`` m/s ``(B, N, 3)``

@@ -42,8 +42,12 @@ class Stepper:
 
     ``model``: a reference or compiled model of the batch ``params`` of ``scenarios``;
     ``every``: record every ``every``-th sample and each member's last (``record`` false:
-    none; the measures always come from every sample).
+    none); ``measure``: feed the measures of every sample (``Run.metrics()``; false saves
+    their cost when only the state matters, as in a learning loop).
     """
+
+    #: Sample ``k`` once :meth:`peek` computed it, until :meth:`step` uses it.
+    _pending: ModelSample | None
 
     def __init__(
         self,
@@ -53,20 +57,29 @@ class Stepper:
         *,
         every: int = 1,
         record: bool = True,
+        measure: bool = True,
     ) -> None:
         if every < 1:
             raise ValueError(f"`every` must be >= 1 (got {every})")
         self.scenarios, self.params, self.model = tuple(scenarios), params, model
+        self.every, self.measure = every, measure
         steps = recorded_steps(params, every, record)
         self.slots = {int(k): i for i, k in enumerate(steps)}
-        self.recording = Recording.empty(params, steps, every)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to sample 0: the initial state, the controller's and vehicle's reset, random
+        streams from the scenarios' seeds again, and an empty recording."""
+        model = self.model
+        model.reset(self.scenarios)
+        steps = np.fromiter(self.slots, dtype=np.int64, count=len(self.slots))
+        self.recording = Recording.empty(self.params, steps, self.every)
         self.recording.disturbance = model.dist
         self.recording.backend = model.backend
         self.recording.controller = model.controller_name
         self.k = 0
-        self.p, self.v, self.p_l = initial_state(params)
-        self._pending: ModelSample | None = None
-        model.reset(self.scenarios)
+        self.p, self.v, self.p_l = initial_state(self.params)
+        self._pending = None
 
     @property
     def steps(self) -> int:
@@ -94,7 +107,8 @@ class Stepper:
         if command is not None:
             m = self.model.with_command(self.p, self.v, m, command)
         k, rec = self.k, self.recording
-        rec.metrics.update(k, self.model.measures(self.p, self.v, self.p_l, m))
+        if self.measure:
+            rec.metrics.update(k, self.model.measures(self.p, self.v, self.p_l, m))
         i = self.slots.get(k)
         if i is not None:
             self._record(i, m)
