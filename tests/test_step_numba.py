@@ -24,7 +24,7 @@ pytest.importorskip("numba")
 
 import uavform
 from uavform.config.batch import BatchParams
-from uavform.engine import step_numpy
+from uavform.engine import reference as step_numpy
 from uavform.engine.numba import step as step_numba
 from uavform.model.forces import (
     collision_term,

@@ -17,7 +17,7 @@ import uavform
 from uavform import Run, Scenario
 from uavform.config.batch import BatchParams
 from uavform.disturbances.record import DISTURBANCE_METRICS, DisturbanceTrace
-from uavform.engine import step_numpy as plain
+from uavform.engine import reference as plain
 from uavform.engine.loop import _compiled, simulate, simulate_batch
 from uavform.model.geometry import offsets_to_world
 

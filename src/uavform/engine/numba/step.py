@@ -1,6 +1,6 @@
 """One sample of docs/model.md for a batch, as compiled numba kernels (the ``numba`` backend).
 
-Contract: the interface and the numbers of :mod:`uavform.engine.step_numpy` — :func:`sample`
+Contract: the interface and the numbers of :mod:`uavform.engine.reference` — :func:`sample`
 computes
 steps 1–4 and returns the same :class:`~uavform.engine.sample.Sample`, :func:`advance` applies
 step 5 — with the batch axis first and the masks of :class:`~uavform.config.batch.BatchParams`
@@ -329,7 +329,7 @@ def _plan(prep: _Prepared, search: Search) -> _Plan:
 def sample(
     P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array, *, search: Search = "auto"
 ) -> Sample:
-    """Steps 1–4 of docs/model.md at one sample; as :func:`uavform.engine.step_numpy.sample`.
+    """Steps 1–4 of docs/model.md at one sample; as :func:`uavform.engine.reference.sample`.
 
     ``p`` m, ``v`` m/s: ``(B, N, 3)``; ``p_l`` m ``(B, 3)``; ``o_prev`` = O(k−1), m, leader
     frame, ``(B, N, 3)``. ``search`` picks the neighbour search: ``"auto"`` (all pairs up to

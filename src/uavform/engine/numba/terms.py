@@ -1,7 +1,7 @@
 """Scalar building blocks of docs/model.md for the compiled backend, in numpy's rounding order.
 
 Contract: numba-compiled functions on scalars and on single batch members ``b`` of the
-batch-first arrays of :mod:`uavform.engine.step_numpy`. They reproduce the reference terms of
+batch-first arrays of :mod:`uavform.engine.reference`. They reproduce the reference terms of
 :mod:`uavform.model.formation`, :mod:`uavform.model.leader`, :mod:`uavform.model.forces` and
 :mod:`uavform.model.geometry` bit for bit, so that a compiled run is the reference run:
 
