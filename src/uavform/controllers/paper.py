@@ -41,7 +41,8 @@ Array = NDArray[np.float64]
 
 class PaperController(Controller):
     """Virtual leader with restricted-space recognition, V-shape / single-file switching,
-    regularised APF and inter-UAV repulsion (docs/model.md, "The model")."""
+    regularised APF and inter-UAV repulsion (docs/model.md, "The sample step" and "Every
+    sample, in this order")."""
 
     name = "paper"
 

@@ -3,8 +3,8 @@
 Contract: :class:`Spheres` holds centres ``c_j`` and radii ``ρ_j`` for ``B`` members, padded
 to ``M`` slots (``mask``). Signed distance ``d_ij = ‖p_i − c_j‖ − ρ_j`` with outward normal
 ``(p_i − c_j)/‖p_i − c_j‖`` (eqs. 9–10; the fallback direction at the centre), and the
-detection window of eq. 4 (docs/model.md, "Restricted-space flag"). The spheres are fixed:
-``t`` is accepted and not used.
+detection window of eq. 4 (docs/model.md, "Every sample, in this order", step 1). The
+spheres are fixed: ``t`` is accepted and not used.
 """
 
 from __future__ import annotations
