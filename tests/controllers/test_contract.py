@@ -111,3 +111,11 @@ def test_a_controller_sees_the_disturbed_views() -> None:
 def test_a_controller_that_is_no_controller_is_refused() -> None:
     with pytest.raises(TypeError):
         Controller()  # type: ignore[abstract]
+
+
+def test_the_report_names_the_controller_that_flew() -> None:
+    from uavform.results.report import render_report
+
+    sc = uavform.load_scenario("paper", {"simulation.duration": 1.0})
+    run = uavform.simulate(sc, controller=_Straight())
+    assert "Controller `straight` on the numpy backend" in render_report(run, run.metrics())

@@ -131,6 +131,20 @@ def _overview(run: Run, metrics: Mapping[str, Any]) -> str:
         f"{obstacles}, for {sim.duration:g} s in {sc.steps} steps of Δt = {sim.dt:g} s "
         f"(seed {sim.seed}). The formation switched to single file "
         f"{len(windows)} time{'s' if len(windows) != 1 else ''}. {_recorded(run)}"
+        f"{_produced(run)}"
+    )
+
+
+def _produced(run: Run) -> str:
+    """Which controller flew the run, on which backend, from which uavform (when known)."""
+    prov = run.provenance
+    if not prov:
+        return ""
+    revision = prov.get("source_revision")
+    source = f" ({revision})" if revision else ""
+    return (
+        f" Controller `{prov.get('controller')}` on the {prov.get('backend')} backend, "
+        f"uavform {prov.get('uavform_version')}{source}."
     )
 
 
