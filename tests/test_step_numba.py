@@ -25,6 +25,7 @@ pytest.importorskip("numba")
 import uavform
 from uavform.config.batch import BatchParams
 from uavform.engine import step_numpy
+from uavform.engine.numba import loop as loop_numba
 from uavform.engine.numba import step as step_numba
 from uavform.model.forces import (
     collision_term,
@@ -40,11 +41,13 @@ from uavform.results.run import Run
 RTOL = 1e-12
 KERNEL_MODULES = (
     "uavform.engine.numba.step",
-    "uavform.engine.numba.kernels",
+    "uavform.engine.numba.loop",
+    "uavform.engine.numba.measures",
+    "uavform.engine.numba.command",
+    "uavform.engine.numba.records",
     "uavform.engine.numba.neighbours",
     "uavform.engine.numba.obstacle_tree",
     "uavform.engine.numba.terms",
-    "uavform.engine.numba.loop",
 )
 SAMPLE_FIELDS = [f.name for f in fields(step_numpy.Sample)]
 RUN_ARRAYS = [f.name for f in fields(Run) if f.name not in ("scenario", "summary", "disturbance")]
@@ -63,7 +66,7 @@ def assert_same(a: np.ndarray, b: np.ndarray, what: str) -> None:
 def assert_run_close(a: np.ndarray, b: np.ndarray, what: str) -> None:
     """Whole runs: equal to ``RTOL`` relative to the largest finite magnitude of the array.
 
-    The fused loop takes ``exp`` from the C library, which differs from numpy's in the last
+    The whole-run loop takes ``exp`` from the C library, which differs from numpy's in the last
     bit now and then; a command that is a near-cancelling sum of such terms (−0.0089 out of
     terms of 10 m/s²) then differs by 1e-12 of itself but by 1e-15 of the terms.
     """
@@ -198,6 +201,19 @@ def test_index_path_matches_all_pairs(batch) -> None:
     assert_same_sample(step_numba.sample(P, p, v, p_l, o_prev, search="index"), r, "index")
 
 
+def test_advance_takes_a_command_of_ones_own() -> None:
+    """A driver's own command (a learning environment's action) steps like the reference."""
+    rng = np.random.default_rng(2)
+    P = make_params(rng, 3, 4, 2)
+    p, v, p_l, o_prev = make_state(rng, P)
+    s = step_numpy.sample(P, p, v, p_l, o_prev)
+    u = rng.normal(0.0, 30.0, p.shape)
+    got = step_numba.advance_with(P, p, v, p_l, u, s.leader_velocity)
+    want = step_numpy.advance(P, p, v, p_l, replace(s, command=u))
+    for a, b, name in zip(got, want, "p v p_l".split(), strict=True):
+        assert_same(a, b, name)
+
+
 def test_zero_velocity_command_falls_back_to_v_min_d_f() -> None:
     rng = np.random.default_rng(3)
     P = make_params(rng, 2, 3, 2)
@@ -268,13 +284,8 @@ def test_every_driver_matches_numpy(split: str, monkeypatch: pytest.MonkeyPatch)
         "by-member": (always, never),
         "by-uav": (always, always),
     }[split]
-    for name, value in (
-        ("PARALLEL_WORK", work),
-        ("UAV_PARALLEL", uavs),
-        ("PARALLEL_REFERENCES", work),
-        ("PARALLEL_ADVANCE", work),
-    ):
-        monkeypatch.setattr(step_numba, name, value)
+    monkeypatch.setattr(step_numba, "PARALLEL_WORK", work)
+    monkeypatch.setattr(loop_numba, "UAV_PARALLEL", uavs)
     rng = np.random.default_rng(9)
     P = make_params(rng, 5, 120, 40, span=80.0)  # members with and without grid / tree
     p, v, p_l, o_prev = make_state(rng, P, span=80.0)
@@ -298,7 +309,7 @@ def test_kernel_choice_probes_both_then_keeps_the_faster() -> None:
         calls.append("slow")
         time.sleep(0.002)
 
-    choice = step_numba._Choice(slow, fast)
+    choice = loop_numba.Choice(slow, fast)
     for _ in range(2 * choice.PROBE + 6):
         choice()
     assert calls[: 2 * choice.PROBE] == ["slow", "fast"] * choice.PROBE
@@ -416,26 +427,47 @@ def test_import_compiles_nothing() -> None:
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-# -- the fused whole-run loop ------------------------------------------------------------------
-def test_fused_loop_serves_small_members_and_not_swarms() -> None:
-    from uavform.engine.numba import loop as fused
+# -- the whole-run loop --------------------------------------------------------------------
+def test_one_compiled_loop_serves_every_plain_batch() -> None:
+    """Small members, a member on the grid and one on the obstacle tree, in one batch."""
+    paper = uavform.load_scenario("paper", {"simulation.duration": 3.0})
+    many = [{"center": [60.0 + 9.0 * j, (-1) ** j * 40.0, 20.0], "radius": 3.0} for j in range(40)]
+    scs = [
+        paper,
+        paper.with_overrides({"formation.count": step_numba.ALL_PAIRS_UAVS + 8,
+                              "simulation.duration": 2.0}),
+        uavform.load_scenario("open-field", {"simulation.duration": 2.5}),
+        uavform.Scenario.model_validate({**paper.to_dict(), "obstacles": many}),
+    ]  # fmt: skip
+    a = uavform.engine.loop.simulate_batch(scs, backend="numba")
+    b = uavform.engine.loop.simulate_batch(scs, backend="numpy")
+    for ra, rb in zip(a, b, strict=True):
+        for field in RUN_ARRAYS:
+            assert_run_close(getattr(ra, field), getattr(rb, field), field)
+        assert_summary_close(ra.summary, rb.summary)
 
-    small = BatchParams.from_scenarios([uavform.load_scenario("paper")])
-    big = BatchParams.from_scenarios(
-        [uavform.load_scenario("paper", {"formation.count": step_numba.ALL_PAIRS_UAVS + 1})]
-    )
-    assert fused.fits(small) and not fused.fits(big)
+
+def test_wide_member_split_across_threads_matches_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A member whose UAV tasks are split across threads (and probed against one thread)."""
+    monkeypatch.setattr(loop_numba, "UAV_PARALLEL", 0)
+    monkeypatch.setattr(loop_numba.Choice, "PROBE", 2)
+    sc = uavform.load_scenario("swarm", {"formation.count": 600, "simulation.duration": 0.3})
+    a = uavform.simulate(sc, backend="numba")
+    b = uavform.simulate(sc, backend="numpy")
+    for field in RUN_ARRAYS:
+        assert_run_close(getattr(a, field), getattr(b, field), field)
+    assert_summary_close(a.summary, b.summary)
 
 
 @pytest.mark.parametrize("every", [1, 7])
-def test_fused_thinned_and_metrics_only_runs_match_numpy(every: int) -> None:
+def test_thinned_and_metrics_only_runs_match_numpy(every: int) -> None:
     base = uavform.load_scenario("narrow-passage")
     scs = [base, base.with_overrides({"simulation.duration": 11.0, "formation.count": 3})]
     for metrics_only in (False, True):
         a = uavform.engine.loop.simulate_batch(scs, backend="numba", record_every=every,
-                                          metrics_only=metrics_only)  # fmt: skip
+                                               metrics_only=metrics_only)  # fmt: skip
         b = uavform.engine.loop.simulate_batch(scs, backend="numpy", record_every=every,
-                                          metrics_only=metrics_only)  # fmt: skip
+                                               metrics_only=metrics_only)  # fmt: skip
         for ra, rb in zip(a, b, strict=True):
             np.testing.assert_array_equal(ra.step, rb.step)
             for field in RUN_ARRAYS:
@@ -443,12 +475,10 @@ def test_fused_thinned_and_metrics_only_runs_match_numpy(every: int) -> None:
             assert_summary_close(ra.summary, rb.summary)
 
 
-def test_fused_progress_reports_chunks() -> None:
-    from uavform.engine.numba import loop as fused
-
+def test_progress_reports_chunks() -> None:
     sc = uavform.load_scenario("paper")
     calls: list[tuple[int, int]] = []
     uavform.simulate(sc, backend="numba", progress=lambda d, t: calls.append((d, t)))
     total = sc.steps + 1
     assert calls[-1] == (total, total)
-    assert len(calls) == -(-total // fused.CHUNK)
+    assert len(calls) == -(-total // loop_numba.CHUNK)

@@ -161,17 +161,13 @@ def run_batch(
         metrics=MetricsAccumulator(P.dt, P.steps_each, P.uav_mask),
         disturbance=dist,
     )
-    fused = (
-        importlib.import_module("uavform.engine.numba.loop")
-        if step.__name__ == BACKENDS["numba"]
-        else None
-    )
-    if fused is not None and fused.fits(P):  # the whole run in one compiled loop
+    if step.__name__ == BACKENDS["numba"]:  # the whole run in one compiled loop
+        compiled = importlib.import_module("uavform.engine.numba.loop")
         fields = ("position", "velocity", "command", "offset", "leader_position",
                   "leader_velocity", "mode", "centre_error")  # fmt: skip
         slots = np.full(K + 1, -1, dtype=np.int64)
         slots[steps] = np.arange(S)
-        metrics = fused.run_fused(P, slots, {f: getattr(rec, f) for f in fields}, progress)
+        metrics = compiled.run_compiled(P, slots, {f: getattr(rec, f) for f in fields}, progress)
         return dataclasses.replace(rec, metrics=metrics)
     p_l = P.start.copy()
     p = p_l[:, None, :] + offsets_to_world(P.v_shape, P.d_f, P.d_r, P.d_u)
@@ -263,8 +259,8 @@ def simulate_batch(
     Members may differ in UAV count, obstacles, gains, offsets, heading, ``Δt`` and duration.
     ``record_every`` keeps every m-th sample (and the last); ``metrics_only`` keeps none —
     the measures (``Run.metrics()``) still come from every sample. ``backend``: ``"numpy"``
-    (reference), ``"numba"`` (compiled: the fused whole-run loop for members of up to 32 UAVs
-    and 32 obstacles, per-sample kernels with neighbour grids beyond) or ``"auto"`` (numba
+    (reference), ``"numba"`` (compiled: one whole-run loop, with neighbour grids and
+    obstacle trees for members of more than 32 UAVs or obstacles) or ``"auto"`` (numba
     when installed, numpy otherwise). Batches with ``[controller]`` variants or
     ``[disturbances]`` take the numpy path whatever is asked: only it implements them.
     Returns one :class:`Run` per scenario, in order.

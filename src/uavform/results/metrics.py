@@ -323,6 +323,33 @@ class MetricsAccumulator:
         self.pos_last_above = np.full(b, -1, dtype=np.int64)
         self.vel_last_above = np.full(b, -1, dtype=np.int64)
 
+    #: The totals :meth:`from_totals` takes, each ``(B,)``: these attributes, ``sep_*`` the
+    #: entries of ``sep``; :data:`TOTAL_COUNTS` are integers (counts and sample indices).
+    TOTALS = ("accel_sum", "accel_max", "speed_min", "speed_max", "pos_max", "vel_max",
+              "clear_min", "sep_first", "sep_min", "sep_last", "pos_final", "contacts",
+              "violations", "stalls", "pos_last_above", "vel_last_above")  # fmt: skip
+    TOTAL_COUNTS = ("contacts", "violations", "stalls", "pos_last_above", "vel_last_above")
+
+    @classmethod
+    def from_totals(
+        cls, dt: Array, steps_each: NDArray[np.int64], uav_mask: NDArray[np.bool_],
+        totals: NDArray[np.void], mode: NDArray[np.bool_], pos_err_max: Array,
+    ) -> MetricsAccumulator:  # fmt: skip
+        """The measures of whole runs from totals made elsewhere (a compiled loop):
+        ``totals[name]`` ``(B,)`` for every name of :data:`TOTALS`, as :meth:`update` sums
+        them; ``mode`` (χ) and ``pos_err_max`` (m) ``(K+1, B)`` per sample, for the windows,
+        switches and recoveries. Other arguments as for the constructor."""
+        acc = cls(dt, steps_each, uav_mask)
+        for name in cls.TOTALS:
+            if name.startswith("sep_"):
+                acc.sep[name[4:]] = np.array(totals[name])
+            else:
+                setattr(acc, name, np.array(totals[name]))
+        k = np.arange(mode.shape[0])
+        live = k[:, None] <= steps_each[None, :]
+        acc.modes(k, mode & live, live, pos_err_max < SETTLE_TOL)
+        return acc
+
     def update(self, k0: int, m: SampleMeasures) -> None:
         """Add the samples ``k0 … k0+T−1`` of ``m``; rows past a member's ``K_b`` are ignored."""
         t_len = m.mode.shape[0]

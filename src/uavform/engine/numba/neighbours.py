@@ -19,11 +19,12 @@ numba would otherwise pay an atomic reference count on every iteration or call. 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from uavform.engine.numba.terms import dot3, jit, pair_push
+from uavform.engine.numba.terms import Local, dot3, jit, pair_push
 
 __all__ = ["Grid", "exact_min_sep", "grid_build", "grid_collisions", "grid_min_pass"]
 
@@ -31,9 +32,18 @@ Array = NDArray[np.float64]
 Index = NDArray[np.int64]
 Vec = tuple[float, float, float]
 
-#: ``(inv_h, bucket mask (−1: dense), starts (T+1,), UAV slots by cell or bucket (n,), their
-#: cells (n, 3), their positions (n, 3) m, cell box (6,))``; see :func:`grid_build`.
-Grid = tuple[float, int, Index, Index, Index, Array, Index]
+
+class Grid(NamedTuple):
+    """A member's UAVs by cell (see :func:`grid_build`)."""
+
+    inv_h: float  # 1/m, inverse cell edge
+    tmask: int  # bucket mask of a hashed grid, −1 for a dense one
+    start: Index  # (T+1,) first grid position of each cell or bucket
+    items: Index  # (n,) UAV slots by cell or bucket
+    icell: Index  # (n, 3) their cells
+    ipos: Array  # (n, 3) m, their positions
+    box: Index  # (6,) x0, y0, z0, nx, ny, nz of the cells' box (nx = 0: hashed)
+
 
 GRID_MARGIN = 1e-6
 #: A grid is stored densely when its cells' bounding box has at most this many cells per UAV.
@@ -120,15 +130,15 @@ def grid_build(p_b: Array, slots: Index, reach: float) -> Grid:
         items[q] = i
         icell[q, 0], icell[q, 1], icell[q, 2] = cell[k, 0], cell[k, 1], cell[k, 2]
         ipos[q, 0], ipos[q, 1], ipos[q, 2] = p_b[i, 0], p_b[i, 1], p_b[i, 2]
-    return inv_h, tmask, start, items, icell, ipos, box
+    return Grid(inv_h, tmask, start, items, icell, ipos, box)
 
 
-@jit(inline=True)
+@jit()
 def _run(grid: Grid, a: int, c: int, cz: int, k: int) -> tuple[int, int]:
     """Run ``k`` of column ``(a, c)`` around cell row ``cz``: the grid positions ``lo … hi−1``
     of the UAVs there. Dense grids have one run (the three cells), hashed ones three (one
     bucket each, which may also hold UAVs of other cells)."""
-    tmask, start, box = grid[1], grid[2], grid[6]
+    tmask, start, box = grid.tmask, grid.start, grid.box
     if tmask >= 0:
         bk = _bucket(a, c, cz - 1 + k, tmask)
         return start[bk], start[bk + 1]
@@ -141,14 +151,14 @@ def _run(grid: Grid, a: int, c: int, cz: int, k: int) -> tuple[int, int]:
     return start[base + z_lo], start[base + z_hi + 1]
 
 
-@jit(inline=True)
+@jit()
 def _grid_gather(
     i: int, x0: float, x1: float, x2: float, grid: Grid, d_col: float, buf: Index
 ) -> tuple[int, float]:
     """UAVs closer than ``d_col`` to UAV ``i`` at ``x``: ``(slot, grid position)`` pairs into
     ``buf`` while it has room. Returns their count and the smallest squared distance (m²) to
     any UAV in the 27 cells around ``i`` (``inf`` if none)."""
-    inv_h, tmask, items, icell, ipos = grid[0], grid[1], grid[3], grid[4], grid[5]
+    inv_h, tmask, items, icell, ipos = grid.inv_h, grid.tmask, grid.items, grid.icell, grid.ipos
     cx, cy, cz = math.floor(x0 * inv_h), math.floor(x1 * inv_h), math.floor(x2 * inv_h)
     loose = d_col * d_col * (1.0 + 1e-12)  # beyond this, sqrt(s) >= d_col for sure
     room = buf.size // 2
@@ -177,7 +187,7 @@ def _grid_gather(
     return cnt, seen
 
 
-@jit(inline=True)
+@jit()
 def _grid_sum(
     i: int,
     x0: float,
@@ -186,12 +196,7 @@ def _grid_sum(
     ipos: Array,
     buf: Index,
     cnt: int,
-    k_col: float,
-    d_col: float,
-    d_min: float,
-    r0: float,
-    r1: float,
-    r2: float,
+    c: Local,
 ) -> Vec:
     """The inter-UAV term from the ``cnt`` gathered neighbours, summed in slot order."""
     if cnt > 1:
@@ -201,50 +206,46 @@ def _grid_sum(
         m, q = buf[2 * t], buf[2 * t + 1]
         d0, d1, d2 = x0 - ipos[q, 0], x1 - ipos[q, 1], x2 - ipos[q, 2]
         dist = math.sqrt(dot3(d0, d1, d2, d0, d1, d2))
-        g0, g1, g2 = pair_push(i, m, d0, d1, d2, dist, k_col, d_col, d_min, r0, r1, r2)
+        g0, g1, g2 = pair_push(i, m, d0, d1, d2, dist, c)
         f0 += g0
         f1 += g1
         f2 += g2
     return f0, f1, f2
 
 
-@jit(inline=True)
+@jit()
 def grid_collisions(
     i: int,
     x0: float,
     x1: float,
     x2: float,
     grid: Grid,
-    k_col: float,
-    d_col: float,
-    d_min: float,
-    r0: float,
-    r1: float,
-    r2: float,
+    c: Local,
     buf: Index,
-) -> tuple[float, float, float, float]:
+) -> tuple[float, float, float, float, int]:
     """Inter-UAV term (m/s²) on real UAV ``i`` at ``x`` (m) from a grid of reach ≥ ``d_col``,
-    and the smallest squared distance (m²) to any UAV in the 27 cells around ``i`` (``inf``
-    if none). ``buf`` is scratch; a crowd that overflows it gets a larger one of its own.
+    the smallest squared distance (m²) to any UAV in the 27 cells around ``i`` (``inf`` if
+    none) and how many UAVs are closer than ``d_col``. Gains and ``d_r`` come in ``c``.
+    ``buf`` is scratch; a crowd that overflows it gets a larger one of its own.
 
     Inlined into the caller's loop, and no array is reassigned there: numba would otherwise
     pay atomic reference counts on every call or iteration.
     """
-    cnt, seen = _grid_gather(i, x0, x1, x2, grid, d_col, buf)
+    cnt, seen = _grid_gather(i, x0, x1, x2, grid, c.d_col, buf)
     if 2 * cnt > buf.size:
         big = np.empty(2 * cnt, dtype=np.int64)
-        cnt, seen = _grid_gather(i, x0, x1, x2, grid, d_col, big)
-        f0, f1, f2 = _grid_sum(i, x0, x1, x2, grid[5], big, cnt, k_col, d_col, d_min, r0, r1, r2)
+        cnt, seen = _grid_gather(i, x0, x1, x2, grid, c.d_col, big)
+        f0, f1, f2 = _grid_sum(i, x0, x1, x2, grid.ipos, big, cnt, c)
     else:
-        f0, f1, f2 = _grid_sum(i, x0, x1, x2, grid[5], buf, cnt, k_col, d_col, d_min, r0, r1, r2)
-    return f0, f1, f2, seen
+        f0, f1, f2 = _grid_sum(i, x0, x1, x2, grid.ipos, buf, cnt, c)
+    return f0, f1, f2, seen, cnt
 
 
 @jit()
 def grid_min_pass(p_b: Array, grid: Grid, slots: Index, lo: int, hi: int) -> float:
     """Smallest squared distance (m²) between UAVs ``slots[lo:hi]`` and any UAV in their 27
     neighbouring cells (``inf`` if none)."""
-    inv_h, tmask, items, icell, ipos = grid[0], grid[1], grid[3], grid[4], grid[5]
+    inv_h, tmask, items, icell, ipos = grid.inv_h, grid.tmask, grid.items, grid.icell, grid.ipos
     runs = 3 if tmask >= 0 else 1
     best = np.inf
     for t in range(lo, hi):
@@ -278,12 +279,13 @@ def exact_min_sep(p_b: Array, slots: Index, reach: float, seen: float) -> float:
     n = slots.size
     if n < 2:
         return np.nan
+    first = n - n  # 0, but not a constant: a constant argument would be a compilation of its own
     while True:
         if seen < np.inf:
             d = math.sqrt(seen)
             if d < reach:
                 return d
             grid = grid_build(p_b, slots, d * (1.0 + 1e-9))
-            return math.sqrt(min(seen, grid_min_pass(p_b, grid, slots, 0, n)))
+            return math.sqrt(min(seen, grid_min_pass(p_b, grid, slots, first, n)))
         reach *= 4.0
-        seen = grid_min_pass(p_b, grid_build(p_b, slots, reach), slots, 0, n)
+        seen = grid_min_pass(p_b, grid_build(p_b, slots, reach), slots, first, n)

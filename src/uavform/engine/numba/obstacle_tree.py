@@ -13,11 +13,12 @@ its caller and reassigns no array in a loop (numba would pay reference counts th
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from uavform.engine.numba.terms import dot3, jit, nearer, obstacle_push, sq3
+from uavform.engine.numba.terms import Local, dot3, jit, nearer, obstacle_push, sq3
 
 __all__ = ["LEAF_SIZE", "STACK", "Tree", "obstacle_tree", "tree_obstacles"]
 
@@ -26,11 +27,20 @@ Mask = NDArray[np.bool_]
 Index = NDArray[np.int64]
 Vec = tuple[float, float, float]
 
-#: ``(node_off (B+1,), lo (K, 3), hi (K, 3), child (K,), start (K,), count (K,), items (I,))``;
-#: a query needs scratch stacks of :data:`STACK` entries (depth + 2 of a median split suffices):
-#: member ``b`` owns nodes ``node_off[b] …`` (its root first); ``child`` is the left child
-#: (the right one follows it) or −1 for a leaf; ``start, count`` index ``items`` (obstacles).
-Tree = tuple[Index, Array, Array, Index, Index, Index, Index]
+
+class Tree(NamedTuple):
+    """Every member's obstacle tree; member ``b`` owns nodes ``node_off[b] …`` (its root
+    first). A query needs scratch stacks of :data:`STACK` entries (depth + 2 of a median
+    split suffices)."""
+
+    node_off: Index  # (B+1,)
+    lo: Array  # (K, 3) m, node boxes
+    hi: Array  # (K, 3) m
+    child: Index  # (K,) left child (the right one follows it), −1 for a leaf
+    start: Index  # (K,) a leaf's first entry in ``items``
+    counts: Index  # (K,) and its number of obstacles
+    items: Index  # (I,) obstacle indices
+
 
 TREE_MARGIN = 1e-9
 #: Obstacles per leaf.
@@ -119,7 +129,7 @@ def obstacle_tree(centers: Array, radii: Array, mask: Mask) -> Tree:
             stack[sp + 1, 0], stack[sp + 1, 1], stack[sp + 1, 2] = free + 1, mid, e
             sp += 2
             free += 2
-    return node_off, lo, hi, child, start, count, items
+    return Tree(node_off, lo, hi, child, start, count, items)
 
 
 @jit()
@@ -131,7 +141,7 @@ def _box_distance2(x0: float, x1: float, x2: float, lo: Array, hi: Array, node: 
     return g0 * g0 + g1 * g1 + g2 * g2
 
 
-@jit(inline=True)
+@jit()
 def _tree_gather(
     x0: float,
     x1: float,
@@ -148,7 +158,8 @@ def _tree_gather(
 ) -> tuple[int, float]:
     """Obstacles with ``d_ij < d_obs`` into ``buf`` while it has room; returns their count and
     the clearance (m). ``stack``, ``bound`` are scratch of at least the tree's depth + 2."""
-    node_off, lo, hi, child, start, count, items = tree
+    node_off, lo, hi, child = tree.node_off, tree.lo, tree.hi, tree.child
+    start, count, items = tree.start, tree.counts, tree.items
     margin = TREE_MARGIN * (1.0 + d_obs + 2.0 * (abs(x0) + abs(x1) + abs(x2) + rho_max))
     stack[0], bound[0] = node_off[b], 0.0
     sp = 1
@@ -183,7 +194,7 @@ def _tree_gather(
     return cnt, clear
 
 
-@jit(inline=True)
+@jit()
 def _tree_sum(
     x0: float,
     x1: float,
@@ -192,12 +203,7 @@ def _tree_sum(
     radii_b: Array,
     buf: Index,
     cnt: int,
-    k_obs: float,
-    d_obs: float,
-    d_min: float,
-    r0: float,
-    r1: float,
-    r2: float,
+    c: Local,
 ) -> Vec:
     """The obstacle term from the ``cnt`` gathered obstacles, summed in index order."""
     _sort_prefix(buf, cnt)
@@ -206,14 +212,14 @@ def _tree_sum(
         j = buf[t]
         d0, d1, d2 = x0 - centers_b[j, 0], x1 - centers_b[j, 1], x2 - centers_b[j, 2]
         dist = math.sqrt(dot3(d0, d1, d2, d0, d1, d2))
-        g0, g1, g2 = obstacle_push(d0, d1, d2, dist, radii_b[j], k_obs, d_obs, d_min, r0, r1, r2)
+        g0, g1, g2 = obstacle_push(d0, d1, d2, dist, radii_b[j], c)
         f0 += g0
         f1 += g1
         f2 += g2
     return f0, f1, f2
 
 
-@jit(inline=True)
+@jit()
 def tree_obstacles(
     x0: float,
     x1: float,
@@ -223,32 +229,29 @@ def tree_obstacles(
     centers_b: Array,
     radii_b: Array,
     rho_max: float,
-    k_obs: float,
-    d_obs: float,
-    d_min: float,
-    r0: float,
-    r1: float,
-    r2: float,
+    c: Local,
     buf: Index,
     stack: Index,
     bound: Array,
 ) -> tuple[float, float, float, float]:
     """Obstacle term (m/s²) and clearance (m) of a UAV at finite ``x`` from member ``b``'s tree
-    (which must hold at least one obstacle). ``buf``, ``stack``, ``bound`` are scratch.
+    (which must hold at least one obstacle); gains and ``d_r`` in ``c``. ``buf``, ``stack``,
+    ``bound`` are scratch.
 
     The search visits every node whose box lies within ``max(d_obs, best clearance so far)``
     (plus a margin), nearer child first: all obstacles with ``d_ij < d_obs`` and the one of
     least clearance are met; the active ones are summed in index order.
     """
-    cnt, clear = _tree_gather(x0, x1, x2, b, tree, centers_b, radii_b, rho_max, d_obs, buf,
-                              stack, bound)  # fmt: skip
+    d_obs = c.d_obs
+    cnt, clear = _tree_gather(
+        x0, x1, x2, b, tree, centers_b, radii_b, rho_max, d_obs, buf, stack, bound
+    )
     if cnt > buf.size:
         big = np.empty(cnt, dtype=np.int64)
-        cnt, clear = _tree_gather(x0, x1, x2, b, tree, centers_b, radii_b, rho_max, d_obs, big,
-                                  stack, bound)  # fmt: skip
-        f0, f1, f2 = _tree_sum(x0, x1, x2, centers_b, radii_b, big, cnt, k_obs, d_obs, d_min,
-                               r0, r1, r2)  # fmt: skip
+        cnt, clear = _tree_gather(
+            x0, x1, x2, b, tree, centers_b, radii_b, rho_max, d_obs, big, stack, bound
+        )
+        f0, f1, f2 = _tree_sum(x0, x1, x2, centers_b, radii_b, big, cnt, c)
     else:
-        f0, f1, f2 = _tree_sum(x0, x1, x2, centers_b, radii_b, buf, cnt, k_obs, d_obs, d_min,
-                               r0, r1, r2)  # fmt: skip
+        f0, f1, f2 = _tree_sum(x0, x1, x2, centers_b, radii_b, buf, cnt, c)
     return f0, f1, f2, clear

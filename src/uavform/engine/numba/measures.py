@@ -1,0 +1,176 @@
+"""The measures and the recording of every sample, compiled (see
+:class:`uavform.results.metrics.MetricsAccumulator`, whose per-sample semantics they follow).
+
+Contract: :func:`measure_task` reduces one task of UAVs of member ``b`` at one sample into
+``wk.parts[b, t]``; :func:`fold` adds the sample's reductions (tasks in order) to the member's
+totals in ``ms``; :func:`record` copies a recorded sample into the recording. The inter-UAV
+close pairs come from the command tasks (each pair is seen from both ends).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavform.engine.numba.records import TASK_UAVS, Measures, Model, Recorder, State, Work
+from uavform.engine.numba.terms import dot3, jit, sq3
+from uavform.results.metrics import SETTLE_TOL
+
+__all__ = ["fold", "measure_task", "record"]
+
+Index = NDArray[np.int64]
+
+
+@jit()
+def _nan_max(best: float, x: float) -> float:
+    """``np.maximum``: ``NaN`` wins."""
+    return x if (x > best or x != x) else best
+
+
+@jit()
+def _nan_min(best: float, x: float) -> float:
+    """``np.minimum``: ``NaN`` wins."""
+    return x if (x < best or x != x) else best
+
+
+@jit()
+def measure_task(b: int, t: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
+    """The per-UAV reductions of task ``t`` of member ``b`` (real UAVs only) into
+    ``wk.parts[b, t]``: Σ and max ‖u_i‖ (m/s²), speed bounds (m/s), worst position (m) and
+    velocity (m/s) errors, least clearance (m), contacts, and stall episodes that reach the
+    member's ``need`` samples (the run lengths in ``ms.run_len`` advance)."""
+    p, v, o, u, clear, uav_mask, run_len = (
+        st.p,
+        st.v,
+        wk.offset,
+        wk.u,
+        wk.clear,
+        md.uav_mask,
+        ms.run_len,
+    )
+    mb = md.member[b]
+    kp, kv, need = mb.kp, mb.kv, mb.need
+    l0, l1, l2 = st.p_l[b, 0], st.p_l[b, 1], st.p_l[b, 2]
+    w0, w1, w2 = wk.v_l[b, 0], wk.v_l[b, 1], wk.v_l[b, 2]
+    a_sum = 0.0
+    a_max = s_max = e_max = ve_max = -np.inf
+    s_min = c_min = np.inf
+    contacts = starts = 0
+    for i in range(t * TASK_UAVS, min(p.shape[1], (t + 1) * TASK_UAVS)):
+        if not uav_mask[b, i]:
+            continue
+        x0, x1, x2 = p[b, i, 0], p[b, i, 1], p[b, i, 2]
+        q0, q1, q2 = x0 - (l0 + o[b, i, 0]), x1 - (l1 + o[b, i, 1]), x2 - (l2 + o[b, i, 2])
+        t0 = kp * -q0 + kv * (w0 - v[b, i, 0])
+        t1 = kp * -q1 + kv * (w1 - v[b, i, 1])
+        t2 = kp * -q2 + kv * (w2 - v[b, i, 2])
+        accel = math.sqrt(sq3(u[b, i, 0], u[b, i, 1], u[b, i, 2]))
+        track = math.sqrt(sq3(t0, t1, t2))
+        speed = math.sqrt(sq3(v[b, i, 0], v[b, i, 1], v[b, i, 2]))
+        err = math.sqrt(sq3(q0, q1, q2))
+        verr = math.sqrt(sq3(v[b, i, 0] - w0, v[b, i, 1] - w1, v[b, i, 2] - w2))
+        a_sum += accel
+        a_max = _nan_max(a_max, accel)
+        s_min = _nan_min(s_min, speed)
+        s_max = _nan_max(s_max, speed)
+        e_max = _nan_max(e_max, err)
+        ve_max = _nan_max(ve_max, verr)
+        c_min = _nan_min(c_min, clear[b, i])
+        if clear[b, i] <= 0.0:
+            contacts += 1
+        if err >= SETTLE_TOL and accel <= 0.1 * track:
+            run_len[b, i] += 1
+            if run_len[b, i] == need:
+                starts += 1
+        else:
+            run_len[b, i] = 0
+    part = wk.parts[b, t]
+    part.a_sum, part.a_max, part.s_min, part.s_max = a_sum, a_max, s_min, s_max
+    part.e_max, part.ve_max, part.c_min = e_max, ve_max, c_min
+    part.contacts, part.starts = contacts, starts
+
+
+@jit()
+def _close_pairs(b: int, md: Model, st: State) -> int:
+    """Pairs of real UAVs of member ``b`` closer than ``d_col``, over all pairs (for a member
+    whose inter-UAV terms were skipped for a ``NaN`` padding slot)."""
+    p, uav_mask, d_col = st.p, md.uav_mask, md.member[b].d_col
+    n = p.shape[1]
+    count = 0
+    for i in range(n):
+        for m in range(i + 1, n):
+            if uav_mask[b, i] and uav_mask[b, m]:
+                d0, d1, d2 = (
+                    p[b, i, 0] - p[b, m, 0],
+                    p[b, i, 1] - p[b, m, 1],
+                    p[b, i, 2] - p[b, m, 2],
+                )
+                if math.sqrt(dot3(d0, d1, d2, d0, d1, d2)) < d_col:
+                    count += 1
+    return count
+
+
+@jit()
+def fold(b: int, k: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
+    """Sample ``k`` of member ``b`` into its totals, tasks in order (so threaded and serial
+    runs add alike), and into the per-sample series."""
+    a_sum = 0.0
+    a_max = s_max = e_max = ve_max = -np.inf
+    s_min = c_min = np.inf
+    contacts = starts = close = 0
+    for t in range(wk.parts.shape[1]):
+        part = wk.parts[b, t]
+        a_sum += part.a_sum
+        a_max, s_max = _nan_max(a_max, part.a_max), _nan_max(s_max, part.s_max)
+        e_max, ve_max = _nan_max(e_max, part.e_max), _nan_max(ve_max, part.ve_max)
+        s_min, c_min = _nan_min(s_min, part.s_min), _nan_min(c_min, part.c_min)
+        contacts, starts, close = contacts + part.contacts, starts + part.starts, close + part.close
+    sep = wk.min_sep[b]
+    violations = 0
+    if sep < md.member[b].d_col:  # close pairs exist only then (NaN: none are counted)
+        violations = close // 2 if close > 0 else _close_pairs(b, md, st)
+    tot = ms.totals[b]
+    tot.accel_sum += a_sum
+    tot.accel_max = _nan_max(tot.accel_max, a_max)
+    tot.speed_min = _nan_min(tot.speed_min, s_min)
+    tot.speed_max = _nan_max(tot.speed_max, s_max)
+    tot.pos_max = _nan_max(tot.pos_max, e_max)
+    tot.vel_max = _nan_max(tot.vel_max, ve_max)
+    tot.clear_min = _nan_min(tot.clear_min, c_min)
+    if k == 0:
+        tot.sep_first = sep
+    if sep < tot.sep_min:  # np.fmin: NaN never wins
+        tot.sep_min = sep
+    tot.sep_last = sep
+    tot.pos_final = e_max
+    tot.contacts += contacts
+    tot.violations += violations
+    tot.stalls += starts
+    if e_max >= SETTLE_TOL:
+        tot.pos_last_above = k
+    if ve_max >= SETTLE_TOL:
+        tot.vel_last_above = k
+    ms.mode[k, b] = wk.chi[b]
+    ms.pos_err_max[k, b] = e_max
+
+
+@jit()
+def record(b: int, k: int, st: State, wk: Work, rec: Recorder) -> None:
+    """Sample ``k`` of member ``b`` into its row of the recording, if it has one."""
+    s = rec.slot[k]
+    if s < 0:
+        return
+    p, v, u, o = st.p, st.v, wk.u, wk.offset
+    for i in range(p.shape[1]):
+        for c in range(3):
+            rec.position[s, b, i, c] = p[b, i, c]
+            rec.velocity[s, b, i, c] = v[b, i, c]
+            rec.command[s, b, i, c] = u[b, i, c]
+            rec.offset[s, b, i, c] = o[b, i, c]
+    for c in range(3):
+        rec.leader_position[s, b, c] = st.p_l[b, c]
+        rec.leader_velocity[s, b, c] = wk.v_l[b, c]
+    rec.mode[s, b] = wk.chi[b]
+    rec.centre_error[s, b] = wk.e_c[b]

@@ -1,0 +1,289 @@
+"""The packed records the compiled backend's kernels take, and how they are made.
+
+Contract: a kernel takes a handful of records instead of dozens of arrays. Per-member scalars
+are one numpy structured array (:data:`MEMBER`, one row per member, fields by name, so a
+kernel reads ``member[b].kp``); arrays are grouped in named tuples of arrays by role and
+lifetime — :class:`Model` (constant over a run), :class:`State` (advanced in place),
+:class:`Work` (written at every sample), :class:`Measures` (the totals of every sample) and
+:class:`Recorder` (the recorded samples). numba types a named tuple field by field, so these
+cost nothing at a call and cache like plain arguments. Everything here runs in Python, once
+per ``BatchParams`` or per run; nothing computes physics.
+"""
+
+from __future__ import annotations
+
+import weakref
+from typing import Literal, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavform.config.batch import BatchParams
+from uavform.engine.numba.obstacle_tree import Tree, obstacle_tree
+from uavform.model.geometry import offsets_to_world
+from uavform.results.metrics import MetricsAccumulator, stall_samples
+
+__all__ = [
+    "ALL_PAIRS_OBSTACLES",
+    "ALL_PAIRS_UAVS",
+    "MEMBER",
+    "PART",
+    "TASK_UAVS",
+    "TOTALS",
+    "Measures",
+    "Model",
+    "Prepared",
+    "Recorder",
+    "Search",
+    "State",
+    "Work",
+    "make_work",
+    "prepared",
+    "start_state",
+]
+
+Array = NDArray[np.float64]
+Mask = NDArray[np.bool_]
+Index = NDArray[np.int64]
+
+#: UAVs per task of a member's UAV loops: partial results are kept per task of this size and
+#: combined in task order, so that threaded and serial runs add in the same order.
+TASK_UAVS = 256
+
+#: How neighbours are found: ``"auto"`` by size, or forced (for tests and benchmarks).
+Search = Literal["auto", "all-pairs", "index"]
+#: Members with more real UAVs than this use the hash grid; with fewer, all pairs.
+ALL_PAIRS_UAVS = 32
+#: Members with more real obstacles than this use the obstacle tree; with fewer, all of them.
+ALL_PAIRS_OBSTACLES = 32
+
+#: Per-member scalars (one row per member): gains and distances (SI), search choices, sizes.
+MEMBER = np.dtype(
+    [
+        (name, np.float64)
+        for name in (
+            "dt",
+            "v_ref",
+            "smoothing",
+            "r_det",
+            "w_det",
+            "kp",
+            "kv",
+            "k_obs",
+            "d_obs",
+            "d_min",
+            "k_col",
+            "d_col",
+            "v_min",
+            "v_max",
+            "lambda_s",
+            "e_th",
+            "e_scale",
+            "rho_max",
+        )
+    ]
+    + [(name, np.int64) for name in ("steps", "need", "n_real", "m_real")]
+    + [("use_grid", np.bool_), ("use_tree", np.bool_)]
+)
+#: The measures' totals of one member, named as :attr:`MetricsAccumulator.TOTALS`.
+TOTALS = np.dtype(
+    [
+        (n, np.int64 if n in MetricsAccumulator.TOTAL_COUNTS else np.float64)
+        for n in MetricsAccumulator.TOTALS
+    ]
+)
+#: The partial measures of one task of :data:`TASK_UAVS` UAVs at one sample.
+PART = np.dtype(
+    [
+        (name, np.float64)
+        for name in ("a_sum", "a_max", "s_min", "s_max", "e_max", "ve_max", "c_min", "seen")
+    ]
+    + [(name, np.int64) for name in ("contacts", "starts", "close")]
+)
+
+
+class Model(NamedTuple):
+    """What the model reads, constant over a run (m, leader frame for offsets)."""
+
+    member: NDArray[np.void]  # (B,) MEMBER
+    frame: Array  # (B, 3, 3) rows d_f, d_r, d_u
+    v_shape: Array  # (B, N, 3) O_V
+    single_file: Array  # (B, N, 3) O_L
+    uav_mask: Mask  # (B, N) real UAVs
+    centers: Array  # (B, M, 3)
+    radii: Array  # (B, M)
+    mask: Mask  # (B, M) real obstacles
+    slots: Index  # real UAV slots of every member, member b at slots_off[b] …
+    slots_off: Index  # (B+1,)
+
+
+class State(NamedTuple):
+    """The state at sample ``k``, advanced in place: ``p`` m, ``v`` m/s ``(B, N, 3)``,
+    ``p_l`` m ``(B, 3)``, ``o_prev`` = O(k−1) m, leader frame ``(B, N, 3)``."""
+
+    p: Array
+    v: Array
+    p_l: Array
+    o_prev: Array
+
+
+class Work(NamedTuple):
+    """What a sample computes (SPEC §1 steps 1–4), written in place."""
+
+    chi: Mask  # (B,) χ(k)
+    o_leader: Array  # (B, N, 3) m, O(k) in the leader frame
+    offset: Array  # (B, N, 3) m, O(k) in the world
+    e_c: Array  # (B,) m
+    v_l: Array  # (B, 3) m/s
+    u: Array  # (B, N, 3) m/s²
+    clear: Array  # (B, N) m
+    min_sep: Array  # (B,) m
+    reach: Array  # (B,) m, grid reach hints (speed only, never numbers)
+    parts: NDArray[np.void]  # (B, ⌈N / TASK_UAVS⌉) PART, per-task partials
+
+
+class Measures(NamedTuple):
+    """The measures of every sample: totals, stall run lengths and the per-sample series
+    that windows, switches and recoveries are read from."""
+
+    totals: NDArray[np.void]  # (B,) TOTALS
+    run_len: Index  # (B, N) samples each UAV has been stalled
+    mode: Mask  # (K+1, B) χ
+    pos_err_max: Array  # (K+1, B) m, worst position error
+
+
+class Recorder(NamedTuple):
+    """Where recorded samples go: ``slot`` ``(K+1,)`` row of sample ``k`` (−1: none), then the
+    arrays of :class:`uavform.engine.loop.Recording` (time first)."""
+
+    slot: Index
+    position: Array
+    velocity: Array
+    command: Array
+    offset: Array
+    leader_position: Array
+    leader_velocity: Array
+    mode: Mask
+    centre_error: Array
+
+
+def _f64(a: NDArray[np.generic]) -> Array:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+class Prepared(NamedTuple):
+    """What :func:`prepared` packs once per ``BatchParams`` and search."""
+
+    model: Model
+    tree: Tree | None  # the obstacle trees of the members with ``use_tree`` (None: no such)
+    reach: Array  # (B,) m, grid reach hints that successive samples share
+
+
+_PREPARED: dict[tuple[int, str], tuple[weakref.ref[BatchParams], Prepared]] = {}
+
+
+def prepared(P: BatchParams, search: Search = "auto") -> Prepared:
+    """``P`` packed for the kernels with the neighbour searches ``search`` picks (cached while
+    ``P`` lives).
+
+    ``"auto"``: the grid above :data:`ALL_PAIRS_UAVS` real UAVs and the tree above
+    :data:`ALL_PAIRS_OBSTACLES` real obstacles; ``"all-pairs"``: neither; ``"index"``: both
+    wherever there is something to search. Every choice gives the same numbers.
+    """
+    key = (id(P), search)
+    hit = _PREPARED.get(key)
+    if hit is not None and hit[0]() is P:
+        return hit[1]
+    n_real, m_real = P.uav_mask.sum(axis=1), P.mask.sum(axis=1)
+    if search == "auto":
+        use_grid, use_tree = n_real > ALL_PAIRS_UAVS, m_real > ALL_PAIRS_OBSTACLES
+    elif search == "index":
+        use_grid, use_tree = n_real >= 2, m_real >= 1
+    elif search == "all-pairs":
+        use_grid = use_tree = np.zeros(P.batch, dtype=np.bool_)
+    else:
+        raise ValueError(f"`search` must be auto, all-pairs or index (got {search!r})")
+    model = _make_model(P, use_grid, use_tree)
+    tree_mask = model.mask & use_tree[:, None]
+    tree = obstacle_tree(model.centers, model.radii, tree_mask) if tree_mask.any() else None
+    prep = Prepared(model, tree, _f64(P.d_col).copy())
+    _PREPARED[key] = (weakref.ref(P), prep)
+    weakref.finalize(P, _PREPARED.pop, key, None)
+    return prep
+
+
+def _make_model(P: BatchParams, use_grid: Mask, use_tree: Mask) -> Model:
+    """``P`` packed for the kernels; ``use_grid``, ``use_tree`` ``(B,)`` pick each member's
+    neighbour searches (the tree is built for the members that use it)."""
+    mask = np.ascontiguousarray(P.mask, dtype=np.bool_)
+    radii, centers = _f64(P.radii), _f64(P.centers)
+    m = np.zeros(P.batch, dtype=MEMBER)
+    for name, col in (
+        ("dt", P.dt),
+        ("v_ref", P.v_ref),
+        ("smoothing", P.smoothing),
+        ("r_det", P.det_range),
+        ("w_det", P.det_lateral),
+        ("kp", P.kp),
+        ("kv", P.kv),
+        ("k_obs", P.k_obs),
+        ("d_obs", P.d_obs),
+        ("d_min", P.d_min),
+        ("k_col", P.k_col),
+        ("d_col", P.d_col),
+        ("v_min", P.v_min),
+        ("v_max", P.v_max),
+        ("lambda_s", P.lambda_s),
+        ("e_th", P.e_th),
+        ("e_scale", P.e_scale),
+        ("steps", P.steps_each),
+        ("need", stall_samples(P.dt)),
+        ("use_grid", use_grid),
+        ("use_tree", use_tree),
+    ):
+        m[name] = col
+    m["rho_max"] = np.where(mask, radii, 0.0).max(axis=1, initial=0.0)
+    m["n_real"] = P.uav_mask.sum(axis=1)
+    m["m_real"] = mask.sum(axis=1)
+    return Model(
+        m,
+        _f64(np.stack((P.d_f, P.d_r, P.d_u), axis=1)),
+        _f64(P.v_shape),
+        _f64(P.single_file),
+        np.ascontiguousarray(P.uav_mask, dtype=np.bool_),
+        centers,
+        radii,
+        mask,
+        np.flatnonzero(P.uav_mask.ravel()).astype(np.int64) % P.count,
+        np.concatenate(([0], np.cumsum(P.uav_mask.sum(axis=1)))).astype(np.int64),
+    )
+
+
+def make_work(P: BatchParams, reach: Array) -> Work:
+    """Empty per-sample outputs for ``P``, sharing the grid reach hints ``reach``."""
+    B, N = P.batch, P.count
+    return Work(
+        chi=np.zeros(B, dtype=np.bool_),
+        o_leader=np.empty((B, N, 3)),
+        offset=np.empty((B, N, 3)),
+        e_c=np.empty(B),
+        v_l=np.empty((B, 3)),
+        u=np.empty((B, N, 3)),
+        clear=np.empty((B, N)),
+        min_sep=np.empty(B),
+        reach=reach,
+        parts=np.zeros((B, max(1, -(-N // TASK_UAVS))), dtype=PART),
+    )
+
+
+def start_state(P: BatchParams) -> State:
+    """The initial state of SPEC §1: ``p_i(0) = p_l(0) + o_i^V``, ``v_i(0) = v_ref d_f``."""
+    B, N = P.batch, P.count
+    p = P.start[:, None, :] + offsets_to_world(P.v_shape, P.d_f, P.d_r, P.d_u)
+    v = np.broadcast_to(P.v_ref[:, None, None] * P.d_f[:, None, :], (B, N, 3))
+    return State(
+        np.array(p, dtype=np.float64),
+        np.array(v, dtype=np.float64),
+        _f64(P.start).copy(),
+        _f64(P.v_shape).copy(),
+    )
