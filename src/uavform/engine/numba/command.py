@@ -17,7 +17,7 @@ reference-count update in the hot loops.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -80,7 +80,7 @@ def scratch() -> Scratch:
     )
 
 
-@jit()
+@jit(inline=True)
 def references(b: int, md: Model, st: State, wk: Work) -> None:
     """Steps 1–3 of SPEC §1 up to the leader speed for member ``b``: writes ``wk.chi``,
     ``wk.o_leader`` (O(k), leader frame, m), ``wk.offset`` (world frame, m), ``wk.e_c`` (m)."""
@@ -133,7 +133,7 @@ def references(b: int, md: Model, st: State, wk: Work) -> None:
     wk.e_c[b] = math.sqrt(dot3(d0, d1, d2, d0, d1, d2))
 
 
-@jit()
+@jit(inline=True)
 def leader_velocity(b: int, md: Model, wk: Work) -> None:
     """Step 3's leader velocity ``v_l`` (m/s) of member ``b`` from ``wk.e_c``, with the C
     library's ``exp`` (see :mod:`uavform.engine.numba.terms`)."""
@@ -146,7 +146,7 @@ def leader_velocity(b: int, md: Model, wk: Work) -> None:
         wk.v_l[b, a] = speed * md.frame[b, 0, a]
 
 
-@jit()
+@jit(inline=True)
 def local(b: int, md: Model, st: State, wk: Work) -> Local:
     """Member ``b``'s gains, ``d_r`` and leader state at this sample, packed by value."""
     mb, fr, p_l, v_l = md.member[b], md.frame, st.p_l, wk.v_l
@@ -170,7 +170,7 @@ def local(b: int, md: Model, st: State, wk: Work) -> Local:
     )
 
 
-@jit()
+@jit(inline=True)
 def nan_flags(b: int, md: Model, st: State) -> tuple[bool, bool]:
     """Whether any slot, and any real UAV, of member ``b`` has a ``NaN`` coordinate."""
     p, uav_mask = st.p, md.uav_mask
@@ -182,14 +182,19 @@ def nan_flags(b: int, md: Model, st: State) -> tuple[bool, bool]:
     return any_slot, any_real
 
 
-@jit()
+@jit(inline=True)
 def uav_command(
     b: int,
     i: int,
     c: Local,
-    md: Model,
-    st: State,
-    wk: Work,
+    mb: Any,
+    p: Array,
+    v: Array,
+    o: Array,
+    centers: Array,
+    radii: Array,
+    mask: Mask,
+    uav_mask: Mask,
     grid: Grid | None,
     tree: Tree | None,
     slots: Index,
@@ -199,8 +204,11 @@ def uav_command(
     """Step 4 of SPEC §1 for UAV ``i`` of member ``b``: the command ``u_i`` (m/s², 3
     components), the clearance ``min_j d_ij`` (m), the smallest squared distance (m²) to
     another real UAV that the search saw (every other one without a grid) and how many real
-    UAVs are closer than ``d_col``. ``slots``: the member's real UAVs; ``nan_any``: some slot
-    of the member is ``NaN``.
+    UAVs are closer than ``d_col``. ``mb``: the member's row of ``Model.member``; the arrays
+    are the batch's (``State.p``, ``State.v``, ``Work.offset``, ``Model.centers``, …), taken
+    out of their records by the caller once per task, not per UAV (each take costs numba a
+    reference-count call); ``slots``: the member's real UAVs; ``nan_any``: some slot of the
+    member is ``NaN``.
 
     The searches are parameters: ``grid`` the member's grid of this sample, or ``None`` for
     all pairs; ``tree`` the batch's obstacle trees, or ``None`` for all obstacles. numba
@@ -211,19 +219,17 @@ def uav_command(
     ``NaN`` direction: one ``NaN`` UAV makes every inter-UAV term ``NaN``, and its own
     obstacle term and clearance ``NaN``.
     """
-    p, v, o = st.p, st.v, wk.offset
-    mb = md.member[b]
     x0, x1, x2 = p[b, i, 0], p[b, i, 1], p[b, i, 2]
     t0 = c.kp * ((c.l0 + o[b, i, 0]) - x0) + c.kv * (c.w0 - v[b, i, 0])
     t1 = c.kp * ((c.l1 + o[b, i, 1]) - x1) + c.kv * (c.w1 - v[b, i, 1])
     t2 = c.kp * ((c.l2 + o[b, i, 2]) - x2) + c.kv * (c.w2 - v[b, i, 2])
-    if md.radii.shape[1] == 0:
+    if radii.shape[1] == 0:
         f0, f1, f2, cl = 0.0, 0.0, 0.0, np.inf
     elif x0 != x0 or x1 != x1 or x2 != x2:
         f0, f1, f2 = np.nan, np.nan, np.nan
         cl = np.nan if mb.m_real > 0 else np.inf
     elif tree is None:
-        f0, f1, f2, cl = obstacles_all_pairs(x0, x1, x2, md.centers[b], md.radii[b], md.mask[b], c)
+        f0, f1, f2, cl = obstacles_all_pairs(x0, x1, x2, b, centers, radii, mask, c)
     else:
         f0, f1, f2, cl = tree_obstacles(
             x0,
@@ -231,8 +237,8 @@ def uav_command(
             x2,
             b,
             tree,
-            md.centers[b],
-            md.radii[b],
+            centers,
+            radii,
             mb.rho_max,
             c,
             bufs.hits,
@@ -242,16 +248,16 @@ def uav_command(
     seen, close = np.inf, 0
     if nan_any:
         g0, g1, g2 = np.nan, np.nan, np.nan
-    elif not md.uav_mask[b, i]:
+    elif not uav_mask[b, i]:
         g0, g1, g2 = 0.0, 0.0, 0.0
     elif grid is None:
-        g0, g1, g2, seen, close = collisions_all_pairs(i, p[b], slots, c)
+        g0, g1, g2, seen, close = collisions_all_pairs(i, b, p, slots, c)
     else:
         g0, g1, g2, seen, close = grid_collisions(i, x0, x1, x2, grid, c, bufs.near)
     return (t0 + f0) + g0, (t1 + f1) + g1, (t2 + f2) + g2, cl, seen, close
 
 
-@jit()
+@jit(inline=True)
 def command_task(
     b: int,
     t: int,
@@ -268,10 +274,13 @@ def command_task(
     """:func:`uav_command` for the UAVs of task ``t`` of member ``b`` (slots ``t·TASK_UAVS …``)
     into ``wk.u`` and ``wk.clear``; the task's smallest squared distance and close count
     into ``wk.parts[b, t]``."""
-    u, clear = wk.u, wk.clear
+    u, clear, p, v, o, mb = wk.u, wk.clear, st.p, st.v, wk.offset, md.member[b]
+    centers, radii, mask, uav_mask = md.centers, md.radii, md.mask, md.uav_mask
     seen, close = np.inf, 0
     for i in range(t * TASK_UAVS, min(u.shape[1], (t + 1) * TASK_UAVS)):
-        u0, u1, u2, cl, s, n = uav_command(b, i, c, md, st, wk, grid, tree, slots, bufs, nan_any)
+        u0, u1, u2, cl, s, n = uav_command(
+            b, i, c, mb, p, v, o, centers, radii, mask, uav_mask, grid, tree, slots, bufs, nan_any
+        )
         u[b, i, 0], u[b, i, 1], u[b, i, 2] = u0, u1, u2
         clear[b, i] = cl
         seen = min(seen, s)
@@ -291,12 +300,14 @@ def _grid_reach(hint: float, d_col: float) -> float:
     return min(hint, 4.0 * d_col)
 
 
-@jit()
-def member_grid(b: int, md: Model, st: State, wk: Work, slots: Index, empty: Grid) -> Grid:
-    """Member ``b``'s grid of this sample when its positions are finite, else ``empty``."""
+@jit(inline=True)
+def member_grid(
+    b: int, md: Model, st: State, wk: Work, slots: Index, empty: Grid, nan_any: bool
+) -> Grid:
+    """Member ``b``'s grid of this sample when its positions are finite (not ``nan_any``),
+    else ``empty``."""
     mb = md.member[b]
-    any_nan, _ = nan_flags(b, md, st)
-    if any_nan:
+    if nan_any:
         return empty
     return grid_build(st.p[b], slots, _grid_reach(wk.reach[b], mb.d_col))
 
@@ -327,15 +338,23 @@ def _exact_min_sep_threaded(p_b: Array, slots: Index, reach: float, seen: float)
         seen = _grid_min_threaded(p_b, grid_build(p_b, slots, reach), slots)
 
 
-@jit()
+@jit(inline=True)
 def min_separation(
-    b: int, md: Model, st: State, wk: Work, slots: Index, grid: Grid | None, threads: int | None
+    b: int,
+    md: Model,
+    st: State,
+    wk: Work,
+    slots: Index,
+    grid: Grid | None,
+    nans: tuple[bool, bool],
+    threads: int | None,
 ) -> None:
     """``wk.min_sep[b]``, the exact ``min_{i<m} ‖p_i − p_m‖`` (m) of member ``b`` from what
     its command tasks saw (``NaN`` for fewer than two real UAVs or a ``NaN`` one); a member on
     a grid (``grid`` not ``None``) also updates its reach hint, and finds the exact minimum
-    with grid passes across threads unless ``threads`` is ``None``."""
-    nan_any, nan_real = nan_flags(b, md, st)
+    with grid passes across threads unless ``threads`` is ``None``. ``nans``: whether any
+    slot, and any real UAV, of the member is ``NaN`` (:func:`nan_flags`)."""
+    nan_any, nan_real = nans
     seen = np.inf
     for t in range(wk.parts.shape[1]):
         seen = min(seen, wk.parts[b, t].seen)
@@ -355,7 +374,7 @@ def min_separation(
         wk.min_sep[b] = math.sqrt(seen)
 
 
-@jit()
+@jit(inline=True)
 def update_task(b: int, t: int, md: Model, st: State, u: Array, out: State) -> None:
     """Step 5 of SPEC §1 for the UAVs of task ``t`` of member ``b``: ``w = v + u Δt``, speed
     clipped to ``[v_min, v_max]`` (``v_min d_f`` where ``w = 0``), then ``p + v Δt``, into

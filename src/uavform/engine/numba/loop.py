@@ -49,6 +49,9 @@ from uavform.engine.numba.records import (
     Recorder,
     State,
     Work,
+    lend,
+    lend_run,
+    lend_searches,
     make_work,
     prepared,
     start_state,
@@ -87,7 +90,27 @@ UAV_PARALLEL = 1024
 # ``grid`` (an empty Grid: search a grid; None: all pairs), ``tree`` (a Tree; None: all
 # obstacles) and ``threads`` (an int: the member's UAV tasks across threads; None: here). numba
 # drops the branches an ``is None`` test rules out, so each combination compiles only its code.
+# A ``prange`` body calls only functions that numba does not inline into it (its parallel
+# pass mishandles inlined bodies: a member's flag came out wrong): these are such calls.
 @jit()
+def _command_task(
+    b: int, t: int, c: Local, md: Model, st: State, wk: Work, grid: Grid | None,
+    tree: Tree | None, slots: Index, bufs: Scratch, nan_any: bool,
+) -> None:  # fmt: skip
+    command_task(b, t, c, md, st, wk, grid, tree, slots, bufs, nan_any)
+
+
+@jit()
+def _measure_task(b: int, t: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
+    measure_task(b, t, md, st, wk, ms)
+
+
+@jit()
+def _update_task(b: int, t: int, md: Model, st: State, wk: Work) -> None:
+    update_task(b, t, md, st, wk.u, st)
+
+
+@jit(inline=True)
 def _command_tasks(
     b: int,
     c: Local,
@@ -117,10 +140,10 @@ def _command_tasks_threaded(
     nan_any: bool,
 ) -> None:
     for t in numba.prange(wk.parts.shape[1]):
-        command_task(b, int(np.int64(t)), c, md, st, wk, grid, tree, slots, scratch(), nan_any)
+        _command_task(b, int(np.int64(t)), c, md, st, wk, grid, tree, slots, scratch(), nan_any)
 
 
-@jit()
+@jit(inline=True)
 def _measure_tasks(b: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
     for t in range(wk.parts.shape[1]):
         measure_task(b, t, md, st, wk, ms)
@@ -129,10 +152,10 @@ def _measure_tasks(b: int, md: Model, st: State, wk: Work, ms: Measures) -> None
 @jit(parallel=True)
 def _measure_tasks_threaded(b: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
     for t in numba.prange(wk.parts.shape[1]):
-        measure_task(b, int(np.int64(t)), md, st, wk, ms)
+        _measure_task(b, int(np.int64(t)), md, st, wk, ms)
 
 
-@jit()
+@jit(inline=True)
 def _update_tasks(b: int, md: Model, st: State, wk: Work) -> None:
     for t in range(wk.parts.shape[1]):
         update_task(b, t, md, st, wk.u, st)
@@ -141,10 +164,10 @@ def _update_tasks(b: int, md: Model, st: State, wk: Work) -> None:
 @jit(parallel=True)
 def _update_tasks_threaded(b: int, md: Model, st: State, wk: Work) -> None:
     for t in numba.prange(wk.parts.shape[1]):
-        update_task(b, int(np.int64(t)), md, st, wk.u, st)
+        _update_task(b, int(np.int64(t)), md, st, wk)
 
 
-@jit()
+@jit(inline=True)
 def member_commands(
     b: int,
     md: Model,
@@ -161,16 +184,19 @@ def member_commands(
     minimum separation. ``bufs``: scratch of this thread."""
     slots = md.slots[md.slots_off[b] : md.slots_off[b + 1]]
     c = local(b, md, st, wk)
-    nan_any, _ = nan_flags(b, md, st)
+    nans = nan_flags(b, md, st)
+    nan_any = nans[0]
     if grid is None:
         _command_tasks(b, c, md, st, wk, grid, tree, slots, bufs, nan_any)
     else:
-        now = member_grid(b, md, st, wk, slots, grid)
+        now = member_grid(b, md, st, wk, slots, grid, nan_any)
+        view, _ = lend_searches(now, None)  # ``now`` lives on to min_separation, below
         if threads is None:
-            _command_tasks(b, c, md, st, wk, now, tree, slots, bufs, nan_any)
+            _command_tasks(b, c, md, st, wk, view, tree, slots, bufs, nan_any)
         else:
-            _command_tasks_threaded(b, c, md, st, wk, now, tree, slots, nan_any)
-    min_separation(b, md, st, wk, slots, grid, threads)
+            _command_tasks_threaded(b, c, md, st, wk, view, tree, slots, nan_any)
+        grid = now
+    min_separation(b, md, st, wk, slots, grid, nans, threads)
 
 
 @jit()
@@ -215,6 +241,21 @@ def member_steps(
 
 
 @jit()
+def _lent_steps(
+    b: int, k_lo: int, k_hi: int, md: Model, st: State, wk: Work, ms: Measures,
+    rec: Recorder, grid: Grid | None, tree: Tree | None, threads: int | None,
+) -> None:  # fmt: skip
+    """:func:`member_steps` on borrowed views of the records (see
+    :func:`~uavform.engine.numba.terms.borrowed`). Made here, in a call of its own: numba's
+    parallel loops cannot take them, and the search arguments must reach ``member_steps``
+    as arguments for their ``is None`` branches to be dropped."""
+    md, st, wk = lend(md, st, wk)
+    ms, rec = lend_run(ms, rec)
+    grid, tree = lend_searches(grid, tree)
+    member_steps(b, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, threads)
+
+
+@jit()
 def _run_members(
     members: Index,
     k_lo: int,
@@ -230,7 +271,7 @@ def _run_members(
 ) -> None:
     """:func:`member_steps` for ``members``, one after the other."""
     for t in range(members.size):
-        member_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, threads)
+        _lent_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, threads)
 
 
 @jit(parallel=True)
@@ -250,7 +291,7 @@ def _run_members_threaded(
     """:func:`member_steps` for ``members``, spread over numba's threads (each member's own
     tasks on its thread: ``none`` is ``None``)."""
     for t in numba.prange(members.size):
-        member_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, none)
+        _lent_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, none)
 
 
 def empty_grid() -> Grid:

@@ -23,19 +23,19 @@ __all__ = ["fold", "measure_task", "record"]
 Index = NDArray[np.int64]
 
 
-@jit()
+@jit(inline=True)
 def _nan_max(best: float, x: float) -> float:
     """``np.maximum``: ``NaN`` wins."""
     return x if (x > best or x != x) else best
 
 
-@jit()
+@jit(inline=True)
 def _nan_min(best: float, x: float) -> float:
     """``np.minimum``: ``NaN`` wins."""
     return x if (x < best or x != x) else best
 
 
-@jit()
+@jit(inline=True)
 def measure_task(b: int, t: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
     """The per-UAV reductions of task ``t`` of member ``b`` (real UAVs only) into
     ``wk.parts[b, t]``: Σ and max ‖u_i‖ (m/s²), speed bounds (m/s), worst position (m) and
@@ -112,7 +112,7 @@ def _close_pairs(b: int, md: Model, st: State) -> int:
     return count
 
 
-@jit()
+@jit(inline=True)
 def fold(b: int, k: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
     """Sample ``k`` of member ``b`` into its totals, tasks in order (so threaded and serial
     runs add alike), and into the per-sample series."""
@@ -156,7 +156,7 @@ def fold(b: int, k: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
     ms.pos_err_max[k, b] = e_max
 
 
-@jit()
+@jit(inline=True)
 def record(b: int, k: int, st: State, wk: Work, rec: Recorder) -> None:
     """Sample ``k`` of member ``b`` into its row of the recording, if it has one."""
     s = rec.slot[k]

@@ -148,8 +148,8 @@ def _tree_gather(
     x2: float,
     b: int,
     tree: Tree,
-    centers_b: Array,
-    radii_b: Array,
+    centers: Array,
+    radii: Array,
     rho_max: float,
     d_obs: float,
     buf: Index,
@@ -175,8 +175,8 @@ def _tree_gather(
         if left < 0:
             for q in range(start[node], start[node] + count[node]):
                 j = items[q]
-                d0, d1, d2 = x0 - centers_b[j, 0], x1 - centers_b[j, 1], x2 - centers_b[j, 2]
-                rho = radii_b[j]
+                d0, d1, d2 = x0 - centers[b, j, 0], x1 - centers[b, j, 1], x2 - centers[b, j, 2]
+                rho = radii[b, j]
                 clear = nearer(clear, sq3(d0, d1, d2), rho)
                 s = dot3(d0, d1, d2, d0, d1, d2)
                 close = s <= (d_obs + rho) * (d_obs + rho) * (1.0 + 1e-12)  # else surely not
@@ -199,8 +199,9 @@ def _tree_sum(
     x0: float,
     x1: float,
     x2: float,
-    centers_b: Array,
-    radii_b: Array,
+    b: int,
+    centers: Array,
+    radii: Array,
     buf: Index,
     cnt: int,
     c: Local,
@@ -210,9 +211,9 @@ def _tree_sum(
     f0 = f1 = f2 = 0.0
     for t in range(cnt):
         j = buf[t]
-        d0, d1, d2 = x0 - centers_b[j, 0], x1 - centers_b[j, 1], x2 - centers_b[j, 2]
+        d0, d1, d2 = x0 - centers[b, j, 0], x1 - centers[b, j, 1], x2 - centers[b, j, 2]
         dist = math.sqrt(dot3(d0, d1, d2, d0, d1, d2))
-        g0, g1, g2 = obstacle_push(d0, d1, d2, dist, radii_b[j], c)
+        g0, g1, g2 = obstacle_push(d0, d1, d2, dist, radii[b, j], c)
         f0 += g0
         f1 += g1
         f2 += g2
@@ -226,8 +227,8 @@ def tree_obstacles(
     x2: float,
     b: int,
     tree: Tree,
-    centers_b: Array,
-    radii_b: Array,
+    centers: Array,
+    radii: Array,
     rho_max: float,
     c: Local,
     buf: Index,
@@ -235,7 +236,8 @@ def tree_obstacles(
     bound: Array,
 ) -> tuple[float, float, float, float]:
     """Obstacle term (m/s²) and clearance (m) of a UAV at finite ``x`` from member ``b``'s tree
-    (which must hold at least one obstacle); gains and ``d_r`` in ``c``. ``buf``, ``stack``,
+    (which must hold at least one obstacle); ``centers`` ``(B, M, 3)`` m and ``radii``
+    ``(B, M)`` m are the batch's, indexed in place; gains and ``d_r`` in ``c``. ``buf``, ``stack``,
     ``bound`` are scratch.
 
     The search visits every node whose box lies within ``max(d_obs, best clearance so far)``
@@ -244,14 +246,14 @@ def tree_obstacles(
     """
     d_obs = c.d_obs
     cnt, clear = _tree_gather(
-        x0, x1, x2, b, tree, centers_b, radii_b, rho_max, d_obs, buf, stack, bound
+        x0, x1, x2, b, tree, centers, radii, rho_max, d_obs, buf, stack, bound
     )
     if cnt > buf.size:
         big = np.empty(cnt, dtype=np.int64)
         cnt, clear = _tree_gather(
-            x0, x1, x2, b, tree, centers_b, radii_b, rho_max, d_obs, big, stack, bound
+            x0, x1, x2, b, tree, centers, radii, rho_max, d_obs, big, stack, bound
         )
-        f0, f1, f2 = _tree_sum(x0, x1, x2, centers_b, radii_b, big, cnt, c)
+        f0, f1, f2 = _tree_sum(x0, x1, x2, b, centers, radii, big, cnt, c)
     else:
-        f0, f1, f2 = _tree_sum(x0, x1, x2, centers_b, radii_b, buf, cnt, c)
+        f0, f1, f2 = _tree_sum(x0, x1, x2, b, centers, radii, buf, cnt, c)
     return f0, f1, f2, clear

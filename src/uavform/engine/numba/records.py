@@ -19,7 +19,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
+from uavform.engine.numba.neighbours import Grid
 from uavform.engine.numba.obstacle_tree import Tree, obstacle_tree
+from uavform.engine.numba.terms import borrowed, jit
 from uavform.model.geometry import offsets_to_world
 from uavform.results.metrics import MetricsAccumulator, stall_samples
 
@@ -37,6 +39,9 @@ __all__ = [
     "Search",
     "State",
     "Work",
+    "lend",
+    "lend_run",
+    "lend_searches",
     "make_work",
     "prepared",
     "start_state",
@@ -83,14 +88,16 @@ MEMBER = np.dtype(
         )
     ]
     + [(name, np.int64) for name in ("steps", "need", "n_real", "m_real")]
-    + [("use_grid", np.bool_), ("use_tree", np.bool_)]
+    + [("use_grid", np.bool_), ("use_tree", np.bool_)],
+    align=True,
 )
 #: The measures' totals of one member, named as :attr:`MetricsAccumulator.TOTALS`.
 TOTALS = np.dtype(
     [
         (n, np.int64 if n in MetricsAccumulator.TOTAL_COUNTS else np.float64)
         for n in MetricsAccumulator.TOTALS
-    ]
+    ],
+    align=True,
 )
 #: The partial measures of one task of :data:`TASK_UAVS` UAVs at one sample.
 PART = np.dtype(
@@ -98,7 +105,8 @@ PART = np.dtype(
         (name, np.float64)
         for name in ("a_sum", "a_max", "s_min", "s_max", "e_max", "ve_max", "c_min", "seen")
     ]
-    + [(name, np.int64) for name in ("contacts", "starts", "close")]
+    + [(name, np.int64) for name in ("contacts", "starts", "close")],
+    align=True,
 )
 
 
@@ -281,9 +289,71 @@ def start_state(P: BatchParams) -> State:
     B, N = P.batch, P.count
     p = P.start[:, None, :] + offsets_to_world(P.v_shape, P.d_f, P.d_r, P.d_u)
     v = np.broadcast_to(P.v_ref[:, None, None] * P.d_f[:, None, :], (B, N, 3))
+    # C-ordered copies: a broadcast view copies into odd strides, which numba types as layout
+    # "A" (slower indexing, and another compilation of every kernel)
     return State(
-        np.array(p, dtype=np.float64),
-        np.array(v, dtype=np.float64),
+        np.array(p, dtype=np.float64, order="C"),
+        np.array(v, dtype=np.float64, order="C"),
         _f64(P.start).copy(),
         _f64(P.v_shape).copy(),
     )
+
+
+# -- inside the compiled entry points: the records as borrowed views ----------------------------
+@jit(inline=True)
+def lend(md: Model, st: State, wk: Work) -> tuple[Model, State, Work]:
+    """``md``, ``st``, ``wk`` with every array :func:`~uavform.engine.numba.terms.borrowed`:
+    the first thing a compiled entry point does with the records Python passed it."""
+    b = borrowed
+    return (
+        Model(b(md.member), b(md.frame), b(md.v_shape), b(md.single_file), b(md.uav_mask),
+              b(md.centers), b(md.radii), b(md.mask), b(md.slots), b(md.slots_off)),
+        State(b(st.p), b(st.v), b(st.p_l), b(st.o_prev)),
+        Work(b(wk.chi), b(wk.o_leader), b(wk.offset), b(wk.e_c), b(wk.v_l), b(wk.u),
+             b(wk.clear), b(wk.min_sep), b(wk.reach), b(wk.parts)),
+    )  # fmt: skip
+
+
+@jit(inline=True)
+def lend_run(ms: Measures, rec: Recorder) -> tuple[Measures, Recorder]:
+    """:func:`lend` for the measures and the recording."""
+    b = borrowed
+    return (
+        Measures(b(ms.totals), b(ms.run_len), b(ms.mode), b(ms.pos_err_max)),
+        Recorder(b(rec.slot), b(rec.position), b(rec.velocity), b(rec.command), b(rec.offset),
+                 b(rec.leader_position), b(rec.leader_velocity), b(rec.mode),
+                 b(rec.centre_error)),
+    )  # fmt: skip
+
+
+@jit(inline=True)
+def lend_searches(grid: Grid | None, tree: Tree | None) -> tuple[Grid | None, Tree | None]:
+    """:func:`lend` for the search arguments (``None`` stays ``None``)."""
+    b = borrowed
+    g = (
+        None
+        if grid is None
+        else Grid(
+            grid.inv_h,
+            grid.tmask,
+            b(grid.start),
+            b(grid.items),
+            b(grid.icell),
+            b(grid.ipos),
+            b(grid.box),
+        )
+    )
+    t = (
+        None
+        if tree is None
+        else Tree(
+            b(tree.node_off),
+            b(tree.lo),
+            b(tree.hi),
+            b(tree.child),
+            b(tree.start),
+            b(tree.counts),
+            b(tree.items),
+        )
+    )
+    return g, t  # fmt: skip

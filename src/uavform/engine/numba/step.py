@@ -38,6 +38,8 @@ from uavform.engine.numba.records import (
     Search,
     State,
     Work,
+    lend,
+    lend_searches,
     make_work,
     prepared,
 )
@@ -71,7 +73,14 @@ def _references(members: Index, md: Model, st: State, wk: Work) -> None:
 @jit(parallel=True)
 def _references_threaded(members: Index, md: Model, st: State, wk: Work) -> None:
     for t in numba.prange(members.size):
-        references(members[t], md, st, wk)
+        _member_references(members[t], md, st, wk)
+
+
+@jit()
+def _member_references(b: int, md: Model, st: State, wk: Work) -> None:
+    """:func:`~uavform.engine.numba.command.references` as a call of its own (a ``prange``
+    body must not have it inlined, see :mod:`uavform.engine.numba.loop`)."""
+    references(b, md, st, wk)
 
 
 @jit()
@@ -86,9 +95,8 @@ def _commands(
 ) -> None:
     """Step 4 of ``members`` (searches and threads as for
     :func:`uavform.engine.numba.loop.member_steps`)."""
-    bufs = scratch()
     for t in range(members.size):
-        member_commands(members[t], md, st, wk, grid, tree, bufs, threads)
+        _lent_commands(members[t], md, st, wk, grid, tree, threads)
 
 
 @jit(parallel=True)
@@ -103,7 +111,37 @@ def _commands_threaded(
 ) -> None:
     """Step 4 of ``members``, spread over numba's threads (``none`` is ``None``)."""
     for t in numba.prange(members.size):
-        member_commands(members[t], md, st, wk, grid, tree, scratch(), none)
+        _lent_commands(members[t], md, st, wk, grid, tree, none)
+
+
+@jit()
+def _lent_commands(
+    b: int,
+    md: Model,
+    st: State,
+    wk: Work,
+    grid: Grid | None,
+    tree: Tree | None,
+    threads: int | None,
+) -> None:
+    """:func:`member_commands` of member ``b`` on borrowed views of the records (see
+    :func:`uavform.engine.numba.loop._lent_steps` for why here)."""
+    md, st, wk = lend(md, st, wk)
+    grid, tree = lend_searches(grid, tree)
+    _member_commands(b, md, st, wk, grid, tree, threads)
+
+
+@jit()
+def _member_commands(
+    b: int,
+    md: Model,
+    st: State,
+    wk: Work,
+    grid: Grid | None,
+    tree: Tree | None,
+    threads: int | None,
+) -> None:
+    member_commands(b, md, st, wk, grid, tree, scratch(), threads)
 
 
 @jit()

@@ -27,12 +27,14 @@ from typing import Any, NamedTuple, TypeVar, cast
 
 import numba
 import numpy as np
+from numba.core.extending import intrinsic
 from numpy.typing import NDArray
 
 from uavform.model.forces import MAX_REPULSION
 
 __all__ = [
     "Local",
+    "borrowed",
     "collisions_all_pairs",
     "dot3",
     "jit",
@@ -51,6 +53,7 @@ Index = NDArray[np.int64]
 Vec = tuple[float, float, float]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
+_A = TypeVar("_A")
 
 
 def jit(*, parallel: bool = False, inline: bool = False) -> Callable[[_F], _F]:
@@ -69,6 +72,35 @@ def jit(*, parallel: bool = False, inline: bool = False) -> Callable[[_F], _F]:
             inline="always" if inline else "never",
         ),
     )
+
+
+@intrinsic
+def _borrowed(typingctx: Any, arr: Any) -> Any:
+    """The array ``arr`` without its reference count (a view whose meminfo is null)."""
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        src = context.make_array(sig.args[0])(context, builder, value=args[0])
+        dst = context.make_array(sig.return_type)(context, builder)
+        context.populate_array(
+            dst,
+            data=src.data,
+            shape=src.shape,
+            strides=src.strides,
+            itemsize=src.itemsize,
+            meminfo=None,
+            parent=None,
+        )
+        return dst._getvalue()
+
+    return arr(arr), codegen
+
+
+#: ``borrowed(a)``: the array ``a`` as a view that numba does not reference-count. numba
+#: counts references to every array it takes out of a record or slices, with an atomic
+#: operation each time, and its pruning of those counts misses many in branchy loops (half
+#: the time of a small member went there); a borrowed view's counts are a null test. Only
+#: for arrays whose owner outlives the compiled call: the records Python passes in.
+borrowed = cast(Callable[[_A], _A], _borrowed)
 
 
 class Local(NamedTuple):
@@ -92,19 +124,19 @@ class Local(NamedTuple):
     w2: float
 
 
-@jit()
+@jit(inline=True)
 def dot3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> float:
     """``einsum('…i,…i->…')`` over a length-3 axis, in numpy's order ``(a0b0 + a2b2) + a1b1``."""
     return (a0 * b0 + a2 * b2) + a1 * b1
 
 
-@jit()
+@jit(inline=True)
 def sq3(x0: float, x1: float, x2: float) -> float:
     """``add.reduce(x * x)`` over a length-3 axis (what ``linalg.norm`` sums), in index order."""
     return (x0 * x0 + x1 * x1) + x2 * x2
 
 
-@jit()
+@jit(inline=True)
 def repulsion(gain: float, d: float, reach: float) -> float:
     """``gain (1/d − 1/reach) / d²`` capped at ``MAX_REPULSION`` (``NaN`` stays ``NaN``)."""
     mag = gain * (1.0 / d - 1.0 / reach) / (d * d)
@@ -113,7 +145,7 @@ def repulsion(gain: float, d: float, reach: float) -> float:
     return mag
 
 
-@jit()
+@jit(inline=True)
 def nearer(clear: float, s: float, rho: float) -> float:
     """``min(clear, sqrt(s) − rho)`` for a finite ``clear`` or ``inf``, skipping the ``sqrt``
     where it cannot win: ``sqrt(s) ≥ clear + rho`` for sure (by a relative margin) means
@@ -125,7 +157,7 @@ def nearer(clear: float, s: float, rho: float) -> float:
     return min(clear, math.sqrt(s) - rho)
 
 
-@jit()
+@jit(inline=True)
 def obstacle_push(
     d0: float,
     d1: float,
@@ -145,7 +177,7 @@ def obstacle_push(
     return mag * (d0 / dist), mag * (d1 / dist), mag * (d2 / dist)
 
 
-@jit()
+@jit(inline=True)
 def pair_push(
     i: int,
     m: int,
@@ -168,26 +200,29 @@ def pair_push(
     return mag * n0, mag * n1, mag * n2
 
 
-@jit()
+@jit(inline=True)
 def obstacles_all_pairs(
     x0: float,
     x1: float,
     x2: float,
-    centers_b: Array,
-    radii_b: Array,
-    mask_b: Mask,
+    b: int,
+    centers: Array,
+    radii: Array,
+    mask: Mask,
     c: Local,
 ) -> tuple[float, float, float, float]:
     """Obstacle term (m/s², 3 components) and clearance ``min_j d_ij`` (m, ``inf`` without
-    obstacles) of one UAV at ``x`` over every real obstacle of its member, in index order."""
+    obstacles) of one UAV at ``x`` (m) over every real obstacle of member ``b`` (``centers``
+    ``(B, M, 3)`` m, ``radii`` ``(B, M)`` m, ``mask`` ``(B, M)``), in index order. The batch
+    arrays are indexed in place: a slice per UAV would cost two atomic reference counts."""
     f0 = f1 = f2 = 0.0
     clear = np.inf
     d_obs = c.d_obs
-    for j in range(radii_b.size):
-        if not mask_b[j]:
+    for j in range(radii.shape[1]):
+        if not mask[b, j]:
             continue
-        d0, d1, d2 = x0 - centers_b[j, 0], x1 - centers_b[j, 1], x2 - centers_b[j, 2]
-        rho = radii_b[j]
+        d0, d1, d2 = x0 - centers[b, j, 0], x1 - centers[b, j, 1], x2 - centers[b, j, 2]
+        rho = radii[b, j]
         clear = nearer(clear, sq3(d0, d1, d2), rho)
         s = dot3(d0, d1, d2, d0, d1, d2)
         if s > (d_obs + rho) * (d_obs + rho) * (1.0 + 1e-12):
@@ -201,27 +236,28 @@ def obstacles_all_pairs(
     return f0, f1, f2, clear
 
 
-@jit()
+@jit(inline=True)
 def collisions_all_pairs(
     i: int,
-    p_b: Array,
+    b: int,
+    p: Array,
     slots: Index,
     c: Local,
 ) -> tuple[float, float, float, float, int]:
-    """Inter-UAV term (m/s²) on real UAV ``i`` from every other real UAV ``slots``, in index
-    order, the smallest squared distance (m²) to them and how many are closer than
-    ``d_col``; ``p_b`` ``(N, 3)`` m."""
+    """Inter-UAV term (m/s²) on real UAV ``i`` of member ``b`` from every other real UAV
+    ``slots``, in index order, the smallest squared distance (m²) to them and how many are
+    closer than ``d_col``; ``p`` ``(B, N, 3)`` m, indexed in place."""
     f0 = f1 = f2 = 0.0
     seen = np.inf
     close = 0
     d_col = c.d_col
     loose = d_col * d_col * (1.0 + 1e-12)  # beyond this, sqrt(s) >= d_col for sure
-    x0, x1, x2 = p_b[i, 0], p_b[i, 1], p_b[i, 2]
+    x0, x1, x2 = p[b, i, 0], p[b, i, 1], p[b, i, 2]
     for t in range(slots.size):
         m = slots[t]
         if m == i:
             continue
-        d0, d1, d2 = x0 - p_b[m, 0], x1 - p_b[m, 1], x2 - p_b[m, 2]
+        d0, d1, d2 = x0 - p[b, m, 0], x1 - p[b, m, 1], x2 - p[b, m, 2]
         s = dot3(d0, d1, d2, d0, d1, d2)
         seen = min(seen, s)
         if s > loose:
