@@ -4,6 +4,7 @@
     python benchmarks/run.py --quick         # shorter runs, fewer repeats, < ~2 min
     python benchmarks/run.py --skip-swarm    # no swarm scaling and no 10⁵-UAV memory runs
     python benchmarks/run.py --json out.json # also write every figure as JSON
+    python benchmarks/versus.py              # the speed rows against an older commit, same run
 
 Every "× baseline" is against ``benchmarks/baseline.py`` (plain per-sample numpy loops) timed
 on the same ``paper`` scenario in the same run. The issue's targets are judged here and only
@@ -33,6 +34,7 @@ from rich.markup import escape
 from rich.table import Table
 
 import uavform
+from _members import batch_members
 from baseline import simulate_baseline
 from uavform import Scenario
 from uavform.engine.loop import simulate_batch
@@ -49,9 +51,6 @@ TARGET_CLI_WARM = 3.0  # s, `uavform run` end to end, warm cache
 BATCH_SIZES = (1, 64, 1024)
 SWARM_COUNTS = (1_000, 10_000, 100_000)
 NUMPY_SWARM_MAX = 1_000  # the numpy inter-UAV term is all-pairs: (B, N, N, 3) arrays
-#: The sixth obstacle added to paper's five for the batch runs (the paper scenario's layout
-#: before calibration placed one there).
-SIXTH_OBSTACLE = {"center": [420.0, 10.0, 20.0], "radius": 6.0}
 
 
 @dataclass
@@ -242,33 +241,13 @@ class Bench:
 
     # batch ---------------------------------------------------------------------------------
     def batch_members(self, count: int) -> list[Scenario]:
-        """``count`` paper variants with six obstacles each, centres and radii jittered."""
-        base = uavform.load_scenario(
-            "paper", {"simulation.duration": self.s.batch_duration}
-        ).to_dict()
-        base["obstacles"].append(SIXTH_OBSTACLE)
-        out = []
-        for b, seed in enumerate(np.random.SeedSequence(4).spawn(count)):
-            rng = np.random.default_rng(seed)
-            data = dict(base)
-            data["obstacles"] = [
-                {
-                    "center": [
-                        ob["center"][0] + (rng.uniform(-3.0, 3.0) if b else 0.0),
-                        ob["center"][1] + (rng.uniform(-3.0, 3.0) if b else 0.0),
-                        ob["center"][2],
-                    ],
-                    "radius": ob["radius"] * (rng.uniform(0.9, 1.1) if b else 1.0),
-                }
-                for ob in base["obstacles"]
-            ]
-            out.append(Scenario.model_validate(data))
-        return out
+        """``count`` paper variants with six obstacles each (see :mod:`_members`)."""
+        return batch_members(count, self.s.batch_duration)
 
     def batch(self) -> None:
         members = self.batch_members(max(BATCH_SIZES))
         steps = members[0].steps + 1
-        # enough members for the threaded kernel too (the fused loop threads from 8 members on)
+        # enough members for the threaded kernel too (the compiled loop threads from 8 members on)
         warm = [m.with_overrides({"simulation.duration": m.simulation.dt}) for m in members[:16]]
         for b in self.usable:
             simulate_batch(warm, metrics_only=True, backend=b)

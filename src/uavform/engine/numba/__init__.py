@@ -32,8 +32,9 @@ KERNEL_MODULES = (
 
 
 def _drop_stale_caches() -> None:
-    """Delete the in-tree numba cache files of :data:`KERNEL_MODULES` when their sources
-    changed since the last import (a stamp in ``__pycache__`` holds their hash)."""
+    """Delete the package's in-tree numba cache files when the sources of
+    :data:`KERNEL_MODULES` changed since the last import (a stamp in ``__pycache__`` holds
+    their hash). Every cache file goes, so that those of a renamed module do too."""
     here = Path(__file__).parent
     digest = hashlib.sha256(
         b"".join((here / f"{m}.py").read_bytes() for m in KERNEL_MODULES)
@@ -46,9 +47,8 @@ def _drop_stale_caches() -> None:
     except OSError:
         pass
     try:
-        for m in KERNEL_MODULES:
-            for f in cache.glob(f"{m}.*.nb[ic]"):
-                f.unlink(missing_ok=True)
+        for f in cache.glob("*.nb[ic]"):
+            f.unlink(missing_ok=True)
         cache.mkdir(exist_ok=True)
         stamp.write_text(digest)
     except OSError:  # a read-only install: numba caches elsewhere, and a reinstall is whole
