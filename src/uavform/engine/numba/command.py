@@ -314,6 +314,7 @@ def member_grid(
 
 @jit(parallel=True)
 def _grid_min_threaded(p_b: Array, grid: Grid, slots: Index) -> float:
+    """``grid_min_pass`` over all ``slots``, tasks of ``TASK_UAVS`` across threads (m²)."""
     n = slots.size
     n_chunks = (n + TASK_UAVS - 1) // TASK_UAVS
     part = np.empty(n_chunks)

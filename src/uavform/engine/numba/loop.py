@@ -97,16 +97,19 @@ def _command_task(
     b: int, t: int, c: Local, md: Model, st: State, wk: Work, grid: Grid | None,
     tree: Tree | None, slots: Index, bufs: Scratch, nan_any: bool,
 ) -> None:  # fmt: skip
+    """``command_task`` as a call of its own."""
     command_task(b, t, c, md, st, wk, grid, tree, slots, bufs, nan_any)
 
 
 @jit()
 def _measure_task(b: int, t: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
+    """``measure_task`` as a call of its own."""
     measure_task(b, t, md, st, wk, ms)
 
 
 @jit()
 def _update_task(b: int, t: int, md: Model, st: State, wk: Work) -> None:
+    """``update_task`` (in place) as a call of its own."""
     update_task(b, t, md, st, wk.u, st)
 
 
@@ -123,6 +126,7 @@ def _command_tasks(
     bufs: Scratch,
     nan_any: bool,
 ) -> None:
+    """Every command task of member ``b``, in order, with scratch ``bufs``."""
     for t in range(wk.parts.shape[1]):
         command_task(b, t, c, md, st, wk, grid, tree, slots, bufs, nan_any)
 
@@ -139,30 +143,35 @@ def _command_tasks_threaded(
     slots: Index,
     nan_any: bool,
 ) -> None:
+    """Every command task of member ``b``, spread over numba's threads."""
     for t in numba.prange(wk.parts.shape[1]):
         _command_task(b, int(np.int64(t)), c, md, st, wk, grid, tree, slots, scratch(), nan_any)
 
 
 @jit(inline=True)
 def _measure_tasks(b: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
+    """Every measure task of member ``b``, in order."""
     for t in range(wk.parts.shape[1]):
         measure_task(b, t, md, st, wk, ms)
 
 
 @jit(parallel=True)
 def _measure_tasks_threaded(b: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
+    """Every measure task of member ``b``, spread over numba's threads."""
     for t in numba.prange(wk.parts.shape[1]):
         _measure_task(b, int(np.int64(t)), md, st, wk, ms)
 
 
 @jit(inline=True)
 def _update_tasks(b: int, md: Model, st: State, wk: Work) -> None:
+    """Step 5 of member ``b``'s UAVs, in place, task by task."""
     for t in range(wk.parts.shape[1]):
         update_task(b, t, md, st, wk.u, st)
 
 
 @jit(parallel=True)
 def _update_tasks_threaded(b: int, md: Model, st: State, wk: Work) -> None:
+    """Step 5 of member ``b``'s UAVs, in place, tasks spread over numba's threads."""
     for t in numba.prange(wk.parts.shape[1]):
         _update_task(b, int(np.int64(t)), md, st, wk)
 
@@ -321,6 +330,7 @@ class Choice:
     REPROBE = 2000
 
     def __init__(self, serial: Callable[..., None], threaded: Callable[..., None]) -> None:
+        """Serve calls with ``serial`` or ``threaded`` (same arguments, same numbers)."""
         self.kernels = (serial, threaded)
         self.spent = [0.0, 0.0]
         self.calls = 0
@@ -332,6 +342,7 @@ class Choice:
         return self.calls % self.REPROBE < 2 * self.PROBE
 
     def __call__(self, *args: Any) -> None:
+        """Run one of the two kernels on ``args`` (timing it while probing)."""
         k = self.calls % self.REPROBE
         self.calls += 1
         if k >= 2 * self.PROBE:

@@ -52,6 +52,7 @@ DENSE_CELLS = 8.0
 
 @jit()
 def _bucket(cx: int, cy: int, cz: int, tmask: int) -> int:
+    """Hash bucket of cell ``(cx, cy, cz)`` under bucket mask ``tmask``."""
     return ((cx * 73856093) ^ (cy * 19349663) ^ (cz * 83492791)) & tmask
 
 

@@ -176,6 +176,7 @@ class Recorder(NamedTuple):
 
 
 def _f64(a: NDArray[np.generic]) -> Array:
+    """``a`` as a C-ordered float64 array (a copy only where needed)."""
     return np.ascontiguousarray(a, dtype=np.float64)
 
 

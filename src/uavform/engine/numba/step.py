@@ -66,12 +66,14 @@ PARALLEL_WORK = 20_000
 
 @jit()
 def _references(members: Index, md: Model, st: State, wk: Work) -> None:
+    """Steps 1–3 (up to the leader speed) of ``members`` into ``wk``, one after the other."""
     for t in range(members.size):
         references(members[t], md, st, wk)
 
 
 @jit(parallel=True)
 def _references_threaded(members: Index, md: Model, st: State, wk: Work) -> None:
+    """Steps 1–3 of ``members``, spread over numba's threads."""
     for t in numba.prange(members.size):
         _member_references(members[t], md, st, wk)
 
@@ -141,11 +143,14 @@ def _member_commands(
     tree: Tree | None,
     threads: int | None,
 ) -> None:
+    """Step 4 of member ``b`` with scratch of its own."""
     member_commands(b, md, st, wk, grid, tree, scratch(), threads)
 
 
 @jit()
 def _advance(md: Model, st: State, u: Array, v_l: Array, out: State) -> None:
+    """Step 5 of every member under command ``u`` ``(B, N, 3)`` m/s² and leader velocity
+    ``v_l`` ``(B, 3)`` m/s, from ``st`` into ``out``."""
     for b in range(st.p.shape[0]):
         for t in range(-(-st.p.shape[1] // TASK_UAVS)):
             update_task(b, t, md, st, u, out)
@@ -154,6 +159,7 @@ def _advance(md: Model, st: State, u: Array, v_l: Array, out: State) -> None:
 
 
 def _f64(a: Array) -> Array:
+    """``a`` as a C-ordered float64 array (a copy only where needed)."""
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
@@ -170,6 +176,7 @@ class _Plan:
     :class:`~uavform.engine.numba.loop.Choice` where both may serve)."""
 
     def __init__(self, prep: Prepared) -> None:
+        """Groups the members of ``prep`` and picks their kernels."""
         md = prep.model
         threads = numba.get_num_threads() > 1
         spread = threads and md.uav_mask.shape[0] > 1 and _work(md) >= PARALLEL_WORK
@@ -199,6 +206,7 @@ _PLANS: dict[int, tuple[Prepared, _Plan]] = {}
 
 
 def _plan(prep: Prepared) -> _Plan:
+    """The :class:`_Plan` of ``prep`` (made once, then cached)."""
     hit = _PLANS.get(id(prep.model))
     if hit is None or hit[0] is not prep:
         hit = (prep, _Plan(prep))

@@ -79,6 +79,7 @@ def _borrowed(typingctx: Any, arr: Any) -> Any:
     """The array ``arr`` without its reference count (a view whose meminfo is null)."""
 
     def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        """LLVM for the view: the source array's fields, meminfo and parent null."""
         src = context.make_array(sig.args[0])(context, builder, value=args[0])
         dst = context.make_array(sig.return_type)(context, builder)
         context.populate_array(
