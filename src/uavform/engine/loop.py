@@ -5,8 +5,8 @@ UAV count, obstacles, gains, heading, ``Δt`` and duration (padded and masked, s
 :class:`~uavform.config.batch.BatchParams`) — and returns one
 :class:`~uavform.results.run.Run` each; :func:`simulate` is a batch of one (there is no
 second copy of the physics). The built-in controller on the plain model runs compiled
-(:func:`uavform.engine.numba.loop.run_fused`, the whole run in one compiled loop, or the
-compiled per-sample kernels for large members); any other controller, vehicle, option or
+(:func:`uavform.engine.numba.loop.run_compiled`, the whole run in one compiled loop, swarms
+included); any other controller, vehicle, option or
 disturbance runs on the numpy reference (:class:`~uavform.engine.model.ReferenceModel`)
 through the :class:`~uavform.engine.stepper.Stepper`.
 """
@@ -51,10 +51,6 @@ Backend = Literal["auto", "numpy", "numba"]
 #: The backends a caller may ask for.
 BACKENDS = ("numpy", "numba")
 
-#: The largest members (UAVs, obstacles) the whole-run compiled loop serves; larger ones run
-#: the compiled per-sample kernels (see :mod:`uavform.engine.numba.loop`).
-FUSED_UAVS = FUSED_OBSTACLES = 32
-
 
 def _compiled(name: str, params: BatchParams, custom: bool) -> bool:
     """Whether the batch runs compiled: the built-in controller and vehicle on the plain
@@ -91,7 +87,7 @@ def check_memory(
     n = max(s.formation.count for s in scenarios)
     m = max(len(s.obstacles) for s in scenarios)
     steps_each = [s.steps for s in scenarios]
-    fused = numba and n <= FUSED_UAVS and m <= FUSED_OBSTACLES
+    fused = numba  # the compiled loop keeps the (K+1, B) series of every batch
     shape = BatchShape(
         batch=len(scenarios), uavs=n, obstacles=m, steps=max(steps_each),
         steps_each=tuple(steps_each), fused=fused, pairs=not numba, disturbed=disturbed,
@@ -160,20 +156,18 @@ def make_stepper(
     return Stepper(scenarios, params, model, every=every, record=record, measure=measure)
 
 
-def _run_fused(
+def _run_compiled(
     params: BatchParams, every: int, record: bool, progress: Progress | None
-) -> Recording | None:
-    """The whole run in one compiled loop, when every member fits it (else ``None``)."""
-    fused = importlib.import_module("uavform.engine.numba.loop")
-    if not fused.fits(params):
-        return None
+) -> Recording:
+    """The whole run of a plain batch in one compiled loop."""
+    compiled = importlib.import_module("uavform.engine.numba.loop")
     steps = recorded_steps(params, every, record)
     rec = Recording.empty(params, steps, every)
     fields = ("position", "velocity", "command", "offset", "leader_position",
               "leader_velocity", "mode", "centre_error")  # fmt: skip
     slots = np.full(params.steps + 1, -1, dtype=np.int64)
     slots[steps] = np.arange(len(steps))
-    metrics = fused.run_fused(params, slots, {f: getattr(rec, f) for f in fields}, progress)
+    metrics = compiled.run_compiled(params, slots, {f: getattr(rec, f) for f in fields}, progress)
     return dataclasses.replace(rec, metrics=metrics, backend="numba")
 
 
@@ -196,9 +190,7 @@ def run_batch(
     params = BatchParams.from_scenarios(list(scenarios))
     custom = controller is not None or vehicle is not None or world is not None
     if _compiled(backend, params, custom):
-        rec = _run_fused(params, every, record, progress)
-        if rec is not None:
-            return rec
+        return _run_compiled(params, every, record, progress)
     stepper = make_stepper(
         scenarios, controller=controller, vehicle=vehicle, world=world, backend=backend,
         every=every, record=record,
