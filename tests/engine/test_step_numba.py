@@ -24,7 +24,7 @@ pytest.importorskip("numba")
 
 import uavform
 from uavform.config.batch import BatchParams
-from uavform.engine import reference as step_numpy
+from uavform.engine import reference
 from uavform.engine.numba import loop as loop_numba
 from uavform.engine.numba import step as step_numba
 from uavform.model.forces import (
@@ -50,7 +50,7 @@ KERNEL_MODULES = (
     "uavform.engine.numba.obstacle_tree",
     "uavform.engine.numba.terms",
 )
-SAMPLE_FIELDS = [f.name for f in fields(step_numpy.Sample)]
+SAMPLE_FIELDS = [f.name for f in fields(reference.Sample)]
 RUN_ARRAYS = [
     f.name
     for f in fields(Run)
@@ -96,7 +96,7 @@ def assert_summary_close(a: dict, b: dict) -> None:
             assert x == y, key
 
 
-def assert_same_sample(s: step_numpy.Sample, r: step_numpy.Sample, what: str = "") -> None:
+def assert_same_sample(s: reference.Sample, r: reference.Sample, what: str = "") -> None:
     for name in SAMPLE_FIELDS:
         assert_same(getattr(s, name), getattr(r, name), f"{what} {name}")
 
@@ -159,7 +159,7 @@ def make_state(
 def both(P: BatchParams, p, v, p_l, o_prev, search: step_numba.Search = "auto"):
     return (
         step_numba.sample(P, p, v, p_l, o_prev, search=search),
-        step_numpy.sample(P, p, v, p_l, o_prev),
+        reference.sample(P, p, v, p_l, o_prev),
     )
 
 
@@ -192,7 +192,7 @@ def test_sample_and_advance_match_numpy(batch) -> None:
     assert_same_sample(s, r)
     for a, b, name in zip(
         step_numba.advance(P, p, v, p_l, s),
-        step_numpy.advance(P, p, v, p_l, r),
+        reference.advance(P, p, v, p_l, r),
         "p v p_l".split(),
         strict=True,
     ):
@@ -211,10 +211,10 @@ def test_advance_takes_a_command_of_ones_own() -> None:
     rng = np.random.default_rng(2)
     P = make_params(rng, 3, 4, 2)
     p, v, p_l, o_prev = make_state(rng, P)
-    s = step_numpy.sample(P, p, v, p_l, o_prev)
+    s = reference.sample(P, p, v, p_l, o_prev)
     u = rng.normal(0.0, 30.0, p.shape)
     got = step_numba.advance_with(P, p, v, p_l, u, s.leader_velocity)
-    want = step_numpy.advance(P, p, v, p_l, replace(s, command=u))
+    want = reference.advance(P, p, v, p_l, replace(s, command=u))
     for a, b, name in zip(got, want, "p v p_l".split(), strict=True):
         assert_same(a, b, name)
 
@@ -223,11 +223,11 @@ def test_zero_velocity_command_falls_back_to_v_min_d_f() -> None:
     rng = np.random.default_rng(3)
     P = make_params(rng, 2, 3, 2)
     p, v, p_l, o_prev = make_state(rng, P)
-    s = step_numpy.sample(P, p, v, p_l, o_prev)
+    s = reference.sample(P, p, v, p_l, o_prev)
     s = replace(s, command=np.zeros_like(s.command))
     v0 = np.zeros_like(v)
     for a, b in zip(
-        step_numba.advance(P, p, v0, p_l, s), step_numpy.advance(P, p, v0, p_l, s), strict=True
+        step_numba.advance(P, p, v0, p_l, s), reference.advance(P, p, v0, p_l, s), strict=True
     ):
         assert_same(a, b, "advance")
 
@@ -277,7 +277,7 @@ def test_grid_and_tree_match_all_pairs(n: int, span: float, m: int) -> None:
     auto = step_numba.sample(P, p, v, p_l, o_prev)  # grid (n > 32), tree when m > 32
     pairs = step_numba.sample(P, p, v, p_l, o_prev, search="all-pairs")
     assert_same_sample(auto, pairs, "auto vs all-pairs")
-    assert_same_sample(auto, step_numpy.sample(P, p, v, p_l, o_prev), "auto vs numpy")
+    assert_same_sample(auto, reference.sample(P, p, v, p_l, o_prev), "auto vs numpy")
 
 
 @pytest.mark.parametrize("split", ["serial", "by-member", "by-uav"], ids=lambda s: f"threads-{s}")
@@ -299,7 +299,7 @@ def test_every_driver_matches_numpy(split: str, monkeypatch: pytest.MonkeyPatch)
         s, r = both(P, p, v, p_l, o_prev)
         assert_same_sample(s, r, f"{split} call {call}")
         for a, b in zip(
-            step_numba.advance(P, p, v, p_l, s), step_numpy.advance(P, p, v, p_l, r), strict=True
+            step_numba.advance(P, p, v, p_l, s), reference.advance(P, p, v, p_l, r), strict=True
         ):
             assert_same(a, b, f"{split} advance, call {call}")
 
