@@ -222,8 +222,9 @@ def member_steps(
     tree: Tree | None,
     threads: int | None,
 ) -> None:
-    """The time loop: samples ``k_lo … k_hi−1`` (those up to ``K_b``) of member ``b``, SPEC
-    §1 steps 1–5, the measures and the recording (searches and threads as above)."""
+    """The time loop: samples ``k_lo … k_hi−1`` (those up to ``K_b``) of member ``b``, the
+    steps 1–5 of docs/model.md, the measures and the recording (searches and threads as
+    above)."""
     mb = md.member[b]
     bufs = scratch()
     p_l, v_l, o_prev, o_leader = st.p_l, wk.v_l, st.o_prev, wk.o_leader
