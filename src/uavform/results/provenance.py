@@ -15,8 +15,8 @@ from typing import Any
 
 __all__ = ["PAPER_CONTROLLER", "PROVENANCE_KEYS", "run_provenance", "source_revision"]
 
-#: The name of the paper's controller (docs/model.md) in provenance; its ``[controller]``
-#: options, when any, show as wrappers (``cbf(paper)``) and in the resolved scenario.
+#: The name of the paper's controller (docs/model.md) in provenance; its safety filter and
+#: command limit show as wrappers (``limit(cbf(paper))``), every option in the resolved scenario.
 PAPER_CONTROLLER = "paper"
 
 #: The keys of :func:`run_provenance`, in order.
