@@ -313,7 +313,11 @@ def test_recoveries_do_not_depend_on_how_the_samples_are_chunked() -> None:
         for col in range(b):
             kb = int(steps_each[col]) + 1
             want = _brute_recoveries(mode[:kb, col], err[:kb, col], float(dt[col]))
-            assert results[0][col] == pytest.approx(want, rel=1e-12), (seed, col)
+            got = results[0][col]
+            assert [g is None for g in got] == [w is None for w in want], (seed, col)
+            for g, w in zip(got, want, strict=True):
+                if w is not None:
+                    assert g == pytest.approx(w, rel=1e-12), (seed, col)
             seen += want
     assert None in seen and 0.0 in seen and any(r is not None and r > 0 for r in seen)
 
