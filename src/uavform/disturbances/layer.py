@@ -115,11 +115,16 @@ class DisturbanceLayer:
         wind = D.wind[:, None, :] + self.gust
         return np.asarray(np.where(active[..., None], D.drag[:, None, None] * (wind - v), 0.0))
 
+    def _pairs(self, active: Mask) -> Mask:
+        """The (observer, source) pairs the perceived measures count, ``(B, N, N)``: an
+        active observer, another UAV still present."""
+        present = self.P.uav_mask & ~self.removed
+        return np.asarray(active[:, :, None] & present[:, None, :] & self.off_diag)
+
     def seen_separation(self, obs: Observation) -> Array:
         """The minimum separation as the controllers saw it at ``obs``, m ``(B,)`` (``NaN``:
         no pair): over the active observers and the sources still present."""
-        present = self.P.uav_mask & ~self.removed
-        pairs = obs.active[:, :, None] & present[:, None, :] & self.off_diag
+        pairs = self._pairs(obs.active)
         d_seen = np.linalg.norm(obs.position[:, :, None, :] - obs.neighbour_position, axis=-1)
         sep = np.where(pairs, d_seen, np.inf).min(axis=(1, 2))
         return np.asarray(np.where(np.isinf(sep), np.nan, sep))
@@ -138,7 +143,7 @@ class DisturbanceLayer:
         ``p`` m, ``u`` and ``applied`` (the vehicle's, zero for failed UAVs) and ``wind``
         m/s² ``(B, N, 3)``; ``p_l`` m ``(B, 3)``; ``seen_separation`` m ``(B,)``."""
         active, seen = obs.active, obs.neighbour_position
-        pairs = active[:, :, None] & (self.P.uav_mask & ~self.removed)[:, None, :] & self.off_diag
+        pairs = self._pairs(active)
         clear = np.where(active, self.world.clearance(obs.position, obs.t), np.inf).min(axis=1)
         lead_err = np.linalg.norm(obs.leader_position - p_l[:, None, :], axis=-1)
         values = {

@@ -22,6 +22,7 @@ from uavform.engine.model import ModelSample, measure_sample
 from uavform.engine.numba import step as kernels
 from uavform.model.forces import tracking_term
 from uavform.results.accumulator import SampleMeasures, UavReducer
+from uavform.results.provenance import PAPER_CONTROLLER
 
 if TYPE_CHECKING:
     from uavform.config.scenario import Scenario
@@ -36,7 +37,7 @@ class CompiledModel:
     """The plain model of ``params`` on the compiled kernels (see the module docstring)."""
 
     backend = "numba"
-    controller_name = "paper"
+    controller_name = PAPER_CONTROLLER
     dist: DisturbanceLayer | None = None
 
     def __init__(self, params: BatchParams) -> None:
@@ -56,13 +57,14 @@ class CompiledModel:
         P = self.P
         s = kernels.sample(P, p, v, p_l, self.offsets)
         self.offsets = s.offset_leader
-        track = tracking_term(p, v, p_l[:, None, :] + s.offset, s.leader_velocity, P.kp, P.kv)
-        return ModelSample(s, None, None, None, track, P.uav_mask, P.uav_mask)
+        return ModelSample(s, None, None, None, None, P.uav_mask, P.uav_mask)
 
     def measures(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> SampleMeasures:
-        """The metrics' reductions of sample ``m``."""
-        return measure_sample(self.P, self.reducer, (p, v, p_l), m.sample, m.tracking,
-                              m.present)  # fmt: skip
+        """The metrics' reductions of sample ``m``, with eq. 8's tracking term on the true
+        state (computed here, so that a caller stepping without measures never pays it)."""
+        P, s = self.P, m.sample
+        track = tracking_term(p, v, p_l[:, None, :] + s.offset, s.leader_velocity, P.kp, P.kv)
+        return measure_sample(P, self.reducer, (p, v, p_l), s, track, m.present)
 
     def with_command(self, p: Array, v: Array, m: ModelSample, command: Array) -> ModelSample:
         """Sample ``m`` with ``command`` m/s² ``(B, N, 3)`` in place of the controller's."""

@@ -137,14 +137,38 @@ def make_stepper(
     if not scenarios:
         raise ValueError("`scenarios` must not be empty")
     params = BatchParams.from_scenarios(list(scenarios))
-    custom = controller is not None or vehicle is not None or world is not None
+    return _stepper(scenarios, params, (controller, vehicle, world), backend, every, record,
+                    measure)  # fmt: skip
+
+
+#: A caller's own parts: controller, vehicle and world (each ``None``: the built-in one).
+Parts = tuple[Controller | None, Vehicle | None, World | None]
+
+
+def _custom(parts: Parts) -> bool:
+    """Whether any part is the caller's own (then the batch runs on the numpy path)."""
+    return any(part is not None for part in parts)
+
+
+def _stepper(
+    scenarios: Sequence[Scenario],
+    params: BatchParams,
+    parts: Parts,
+    backend: Backend,
+    every: int,
+    record: bool,
+    measure: bool,
+) -> Stepper:
+    """The :class:`Stepper` of :func:`make_stepper` over the batch ``params`` of
+    ``scenarios``, already stacked."""
+    controller, vehicle, world = parts
     if world is not None and world.mask.shape[0] != params.batch:
         raise ValueError(
             f"`world` must answer for the {params.batch} scenarios (its mask has "
             f"{world.mask.shape[0]} rows)"
         )
     model: SampleModel
-    if _compiled(backend, params, custom):
+    if _compiled(backend, params, _custom(parts)):
         from uavform.engine.compiled import CompiledModel
 
         model = CompiledModel(params)
@@ -188,14 +212,10 @@ def run_batch(
     if every < 1:
         raise ValueError(f"`every` must be >= 1 (got {every})")
     params = BatchParams.from_scenarios(list(scenarios))
-    custom = controller is not None or vehicle is not None or world is not None
-    if _compiled(backend, params, custom):
+    parts = (controller, vehicle, world)
+    if _compiled(backend, params, _custom(parts)):
         return _run_compiled(params, every, record, progress)
-    stepper = make_stepper(
-        scenarios, controller=controller, vehicle=vehicle, world=world, backend=backend,
-        every=every, record=record,
-    )  # fmt: skip
-    return stepper.run(progress)
+    return _stepper(scenarios, params, parts, backend, every, record, True).run(progress)
 
 
 def simulate_batch(
@@ -233,7 +253,7 @@ def simulate_batch(
     # before the batch's arrays exist: a run too large for memory is refused, not started
     check_memory(
         scenarios, record_every=record_every, metrics_only=metrics_only, backend=backend,
-        custom=controller is not None or vehicle is not None or world is not None,
+        custom=_custom((controller, vehicle, world)),
     )  # fmt: skip
     rec = run_batch(
         scenarios, progress=progress, controller=controller, vehicle=vehicle, world=world,

@@ -72,15 +72,16 @@ def exact_observation(
 class ModelSample:
     """Sample ``k`` on the reference path: the engine's :class:`Sample`, the observation and
     the reference it came from, the vehicle's step to ``k + 1``, the tracking term the stall
-    measure reads ``(B, N, 3)`` m/s², the masks ``active`` and ``present`` ``(B, N)``, the
-    controller's other diagnostics, and what the disturbance layer records (``applied`` and
+    measure reads ``(B, N, 3)`` m/s² (``None`` from the compiled model, which computes it when
+    it measures), the masks ``active`` and ``present`` ``(B, N)``, the controller's other
+    diagnostics, and what the disturbance layer records (``applied`` and
     ``wind`` m/s² ``(B, N, 3)``, ``seen_separation`` m ``(B,)``; ``None`` when undisturbed)."""
 
     sample: Sample
     obs: Observation | None
     ref: Reference | None
     step: VehicleStep | None
-    tracking: Array
+    tracking: Array | None
     active: Mask
     present: Mask
     diagnostics: dict[str, NDArray[Any]] = field(default_factory=dict)
@@ -245,6 +246,7 @@ class ReferenceModel:
     def measures(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> SampleMeasures:
         """The metrics' reductions of sample ``m`` (see :func:`measure_sample`); the
         disturbance layer's measures too."""
+        assert m.tracking is not None  # sample() made it
         keep = None
         if self.dist is not None and m.obs is not None:
             assert m.applied is not None and m.wind is not None and m.seen_separation is not None

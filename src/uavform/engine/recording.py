@@ -20,7 +20,7 @@ from uavform.config.batch import BatchParams
 from uavform.config.scenario import Scenario
 from uavform.disturbances.layer import DisturbanceLayer
 from uavform.results.accumulator import MetricsAccumulator
-from uavform.results.provenance import run_provenance
+from uavform.results.provenance import PAPER_CONTROLLER, run_provenance
 from uavform.results.run import Run
 
 __all__ = ["Recording", "recorded_steps", "runs_from_recording"]
@@ -65,7 +65,7 @@ class Recording:
     disturbance: DisturbanceLayer | None = None
     diagnostics: dict[str, NDArray[Any]] = field(default_factory=dict)
     backend: str = "numpy"
-    controller: str = "paper"
+    controller: str = PAPER_CONTROLLER
 
     @classmethod
     def empty(cls, params: BatchParams, steps: NDArray[np.int64], every: int) -> Recording:

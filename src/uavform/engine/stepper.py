@@ -63,8 +63,8 @@ class Stepper:
             raise ValueError(f"`every` must be >= 1 (got {every})")
         self.scenarios, self.params, self.model = tuple(scenarios), params, model
         self.every, self.measure = every, measure
-        steps = recorded_steps(params, every, record)
-        self.slots = {int(k): i for i, k in enumerate(steps)}
+        self._steps = recorded_steps(params, every, record)
+        self.slots = {int(k): i for i, k in enumerate(self._steps)}
         self.reset()
 
     def reset(self) -> None:
@@ -72,8 +72,7 @@ class Stepper:
         streams from the scenarios' seeds again, and an empty recording."""
         model = self.model
         model.reset(self.scenarios)
-        steps = np.fromiter(self.slots, dtype=np.int64, count=len(self.slots))
-        self.recording = Recording.empty(self.params, steps, self.every)
+        self.recording = Recording.empty(self.params, self._steps, self.every)
         self.recording.disturbance = model.dist
         self.recording.backend = model.backend
         self.recording.controller = model.controller_name
