@@ -200,12 +200,12 @@ def test_cylinder_clearance_detection_and_behind(cylinders: Any) -> None:
     np.testing.assert_allclose(cylinders.clearance(points, np.zeros(1)), [[3.0, 4.0]])
     frame = (np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]), np.array([[0.0, 0.0, 1.0]]))
     leader = np.array([[-20.0, -3.0, 12.0]])
-    valid, side = cylinders.detection(leader, np.zeros(1), frame, np.array([30.0]), np.array([5.0]))
-    np.testing.assert_array_equal(valid, [[True, False, False]])  # the second is 70 m ahead
-    np.testing.assert_allclose(side[0, :2], [3.0, 3.0])  # both left of the route
+    left, right = cylinders.detection(leader, np.zeros(1), frame, np.array([30.0]), np.array([5.0]))
+    np.testing.assert_array_equal(left, [[True, False, False]])  # the second is 70 m ahead
+    assert not right.any()  # both are left of the route
     high = leader + np.array([0.0, 0.0, 30.0])  # above the tops: never valid
     reach, lateral = np.array([99.0]), np.array([5.0])
-    assert not cylinders.detection(high, np.zeros(1), frame, reach, lateral)[0].any()
+    assert not np.any(cylinders.detection(high, np.zeros(1), frame, reach, lateral))
     behind = cylinders.behind(points, np.zeros(1), frame[0], np.array([1.0]))
     np.testing.assert_array_equal(behind[0, :, :2], [[False, True], [False, True]])
 

@@ -139,7 +139,8 @@ def test_formation_aware_flag_ignores_a_chattering_leader_flag() -> None:
     flag = FormationAwareFlag(P, world)
     leader = np.array([[100.0, 0.0, 20.0]])  # both spheres valid ahead of it
     t = np.zeros(1)
-    valid, _ = world.detection(leader, t, (P.d_f, P.d_r, P.d_u), P.det_range, P.det_lateral)
+    left, right = world.detection(leader, t, (P.d_f, P.d_r, P.d_u), P.det_range, P.det_lateral)
+    valid = left | right
     inside = np.array([[[120.0, 0.0, 20.0]]])
     passed = np.array([[[147.7 + 49.64 + 5.0 + 0.1, 0.0, 20.0]]])
     out = [bool(flag.update(inside, t, valid, np.array([k % 2 == 0]))[0]) for k in range(10)]

@@ -24,6 +24,7 @@ pytest.importorskip("numba")
 
 import uavform
 from uavform.config.batch import BatchParams
+from uavform.config.obstacle_batch import ObstacleParams
 from uavform.engine import reference
 from uavform.engine.numba import loop as loop_numba
 from uavform.engine.numba import step as step_numba
@@ -141,7 +142,7 @@ def make_params(
         det_range=u(10, 120), det_lateral=u(5, 60), kp=u(0.5, 8), kv=u(0.5, 8),
         k_obs=u(100, 5000), d_obs=u(5, 40), d_min=u(0.05, 2), k_col=u(10, 500),
         d_col=u(2, 20), v_min=v_min, v_max=v_min + u(20, 40), centers=centers, radii=radii,
-        mask=mask,
+        mask=mask, obstacles=ObstacleParams.spheres(centers, radii, mask),
     )  # fmt: skip
 
 

@@ -25,9 +25,9 @@ ROTATED = {"rot30": (math.cos(math.pi / 6), math.sin(math.pi / 6), 0.0)}
 def sphere_flag(leader, centers, radii, d_f, d_r, d_u, det_range, det_lateral):
     """χ of eqs. 4–5 for spheres: the sphere world's detection window into the flag."""
     world = Spheres(centers, radii, np.ones(radii.shape, bool))
-    valid, side = world.detection(leader, np.zeros(len(leader)), (d_f, d_r, d_u), det_range,
-                                  det_lateral)  # fmt: skip
-    return restricted_space(valid, side)
+    return restricted_space(
+        *world.detection(leader, np.zeros(len(leader)), (d_f, d_r, d_u), det_range, det_lateral)
+    )
 
 
 def _flag(

@@ -48,12 +48,12 @@ def test_detection_reads_the_leader_frame() -> None:
     d_u = np.array([[0.0, 0.0, 1.0]])
     centers = np.array([[[-30.0, 50.0, 20.0], [30.0, 50.0, 20.0], [0.0, -50.0, 20.0]]])
     world = Spheres(centers, np.full((1, 3), 10.0), np.ones((1, 3), bool))
-    valid, side = world.detection(
+    left, right = world.detection(
         np.array([[0.0, 0.0, 20.0]]), np.zeros(1), (d_f, d_r, d_u), np.array([75.0]),
         np.array([40.0]),
     )  # fmt: skip
-    assert valid.tolist() == [[True, True, False]]  # the third is behind
-    np.testing.assert_allclose(side[0, :2], [30.0, -30.0])
+    assert left.tolist() == [[True, False, False]]  # the third is behind
+    assert right.tolist() == [[False, True, False]]
 
 
 def test_behind_is_the_far_side_plus_margin() -> None:

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from uavform.config.controller_batch import VariantParams
 from uavform.config.disturbance_batch import DisturbanceParams
+from uavform.config.obstacle_batch import ObstacleParams
 from uavform.config.scenario import Scenario
 from uavform.model.geometry import leader_frame
 
@@ -30,8 +31,11 @@ class BatchParams:
 
     Vectors: ``start``, ``d_f``, ``d_r``, ``d_u`` ``(B, 3)``; offsets ``v_shape``,
     ``single_file`` ``(B, N, 3)`` m in the leader frame (padding UAVs: zero offsets);
-    ``uav_mask`` ``(B, N)``; obstacles ``centers`` ``(B, M, 3)`` m, ``radii`` ``(B, M)`` m and
-    ``mask`` ``(B, M)``; every scalar gain or distance ``(B,)``; ``steps`` is ``K = max K_b``
+    ``uav_mask`` ``(B, N)``; ``obstacles`` the members' obstacle parts (any shape, see
+    :class:`~uavform.config.obstacle_batch.ObstacleParams`), and their bounding spheres at
+    ``t = 0``, ``centers`` ``(B, M, 3)`` m and ``radii`` ``(B, M)`` m (a sphere's own centre
+    and radius), with ``mask`` ``(B, M)``; every scalar gain or distance ``(B,)``; ``steps`` is
+    ``K = max K_b``
     and ``steps_each`` ``(B,)`` the members' own ``K_b``. ``variant`` holds the
     ``[controller]`` options (``None``: all off). ``disturbances``: the members'
     ``[disturbances]`` (``None`` when no member has one, see :attr:`undisturbed`).
@@ -66,6 +70,7 @@ class BatchParams:
     centers: Array
     radii: Array
     mask: NDArray[np.bool_]
+    obstacles: ObstacleParams
     variant: VariantParams | None = None
     disturbances: DisturbanceParams | None = None
 
@@ -123,15 +128,8 @@ class BatchParams:
 
         heading = col(lambda s: s.leader.heading)
         d_f, d_r, d_u = leader_frame(heading)
-        m = max((len(s.obstacles) for s in scenarios), default=0)
-        centers = np.zeros((b_count, m, 3))
-        radii = np.zeros((b_count, m))
-        mask = np.zeros((b_count, m), dtype=bool)
-        for b, s in enumerate(scenarios):
-            for j, ob in enumerate(s.obstacles):
-                centers[b, j] = ob.center
-                radii[b, j] = ob.radius
-                mask[b, j] = True
+        obstacles = ObstacleParams.from_lists([s.obstacles for s in scenarios])
+        centers, radii = obstacles.bounds()
         return cls(
             dt=col(lambda s: s.simulation.dt),
             steps=int(steps_each.max()),
@@ -161,7 +159,8 @@ class BatchParams:
             v_max=col(lambda s: s.control.speed_max),
             centers=centers,
             radii=radii,
-            mask=mask,
+            mask=obstacles.mask,
+            obstacles=obstacles,
             variant=VariantParams.from_scenarios(scenarios),
             disturbances=DisturbanceParams.from_scenarios(scenarios),
         )

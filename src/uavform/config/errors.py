@@ -12,6 +12,8 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from uavform.config.obstacles import SHAPES
+
 __all__ = [
     "CrossFieldError",
     "Problem",
@@ -44,6 +46,7 @@ class CrossFieldError(ValueError):
 
 # -- error messages -----------------------------------------------------------------------------
 _RULES = {
+    "shape": "must be one of " + ", ".join(SHAPES),
     "greater_than": "must be > {gt}",
     "greater_than_equal": "must be >= {ge}",
     "less_than": "must be < {lt}",
@@ -67,6 +70,22 @@ def _field_name(loc: tuple[int | str, ...]) -> str:
     return ".".join(str(p) for p in loc) or "<top level>"
 
 
+def _without_tags(loc: tuple[int | str, ...]) -> tuple[int | str, ...]:
+    """``loc`` without validator names and the shape tag after an obstacle's index."""
+    out: list[int | str] = []
+    for p in loc:
+        if str(p).startswith("function-"):
+            continue
+        if len(out) >= 2 and out[-2] == "obstacles" and isinstance(out[-1], int) and p in SHAPES:
+            continue
+        out.append(p)
+    return tuple(out)
+
+
+def _shape_given(item: Any) -> Any:
+    return item.get("shape") if isinstance(item, dict) else item
+
+
 def format_errors(exc: ValidationError, source: str, from_overrides: set[str]) -> list[str]:
     lines = []
     for err in exc.errors():
@@ -75,8 +94,10 @@ def format_errors(exc: ValidationError, source: str, from_overrides: set[str]) -
         if isinstance(inner, CrossFieldError):
             problems = inner.problems
         else:
-            loc = tuple(p for p in err["loc"] if not str(p).startswith("function-"))
+            loc = _without_tags(err["loc"])
             kind = err["type"]
+            if kind == "shape":  # an [[obstacles]] entry of an unknown shape
+                loc, err = (*loc, "shape"), {**err, "input": _shape_given(err["input"])}
             if kind == "missing" and loc and isinstance(loc[-1], int):
                 loc, kind = loc[:-1], "too_short"  # a short fixed-length array
                 ctx = {"min_length": int(err["loc"][-1]) + 1, "actual_length": len(err["input"])}
@@ -106,6 +127,8 @@ def problem_lines(problems: list[Problem], source: str, from_overrides: set[str]
 
 def _expected_length(ctx: Mapping[str, Any]) -> str:
     lo, hi = ctx.get("min_length"), ctx.get("max_length")
+    if "field_type" in ctx and hi is None:  # a variable-length array's own minimum
+        return f"at least {lo}"
     return str(lo if lo is not None else hi)
 
 

@@ -36,12 +36,12 @@ from uavform.config.errors import (
     overridden,
     problem_lines,
 )
+from uavform.config.obstacles import Obstacle, obstacle_adapter, start_clearance
 from uavform.config.sections import (
     Control,
     Detection,
     Formation,
     Leader,
-    Obstacle,
     Reference,
     Simulation,
     _Section,
@@ -101,7 +101,7 @@ def _cross_field_problems(
     if lead is not None and obstacles and len(form.v_shape) == form.count:
         starts = np.asarray(_start_positions(lead, form))
         for j, ob in obstacles:
-            surface = np.linalg.norm(starts - np.asarray(ob.center), axis=1) - ob.radius
+            surface = start_clearance(starts, ob.parts())
             for i in np.flatnonzero(surface <= 0.0)[:3]:  # a few suffice to locate the clash
                 check(False, f"obstacles.{j}", f"UAV {i} must not start inside",
                       f"surface distance {surface[i]:.3g} m", "leader.start", "leader.heading",
@@ -162,6 +162,7 @@ class Scenario(_Section):
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as plain TOML-ready data (every default written out)."""
         data: dict[str, Any] = _to_lists(self.model_dump(mode="python", exclude_none=True))
+        data["obstacles"] = _to_lists([o.dump() for o in self.obstacles])
         for key in self.formation.generated:  # regenerated on load, so count can change
             del data["formation"][key]
         if self.controller == ControllerOptions():
@@ -202,7 +203,7 @@ def _valid_sections(data: Any, failed: set[str]) -> tuple[list[Any], list[tuple[
     raw_obstacles = data.get("obstacles", [])
     for j, item in enumerate(raw_obstacles if isinstance(raw_obstacles, list) else []):
         with contextlib.suppress(ValidationError):
-            obstacles.append((j, Obstacle.model_validate(item)))
+            obstacles.append((j, obstacle_adapter.validate_python(item)))
     return sections, obstacles
 
 

@@ -20,7 +20,6 @@ __all__ = [
     "Detection",
     "Formation",
     "Leader",
-    "Obstacle",
     "Reference",
     "Simulation",
     "Vec3",
@@ -179,13 +178,6 @@ class Control(_Section):
     d_col: float = Field(8.0, gt=0, description="d_col, activation distance, m")
     speed_min: float = Field(10.0, ge=0, description="v_min, m/s")
     speed_max: float = Field(40.0, gt=0, description="v_max, m/s")
-
-
-class Obstacle(_Section):
-    """A sphere: ``center`` (m) and ``radius`` (m)."""
-
-    center: Vec3 = Field(description="c_j, m")
-    radius: float = Field(gt=0, description="ρ_j, m")
 
 
 class Reference(_Section):

@@ -62,12 +62,12 @@ class PaperController(Controller):
         """Steps 1–3: χ(k) (eqs. 4–5 and the detection options), O(k) (eqs. 6–7), ``e_c``
         and ``v_l`` (eqs. 1–3). Advances the offsets to O(k)."""
         P, world = self.setup.params, self.setup.world
-        valid, side = world.detection(
+        left, right = world.detection(
             state.leader_position, state.t, self.setup.frame, P.det_range, P.det_lateral
         )
-        chi = restricted_space(valid, side)
+        chi = restricted_space(left, right)
         if self.detection is not None:
-            chi = self.detection.update(state.position, state.t, valid, chi)
+            chi = self.detection.update(state.position, state.t, left | right, chi)
         V = P.variant
         if V is not None and V.switching.any():
             chi = np.where(V.switching == SWITCHING_CODES["fixed-v"], False, chi)

@@ -34,7 +34,7 @@ from uavform.results.run import Run
 from uavform.vehicles.contract import Vehicle
 from uavform.vehicles.point_mass import LaggedPointMass, PointMass
 from uavform.world.contract import World
-from uavform.world.spheres import Spheres
+from uavform.world.shapes import builtin_world
 
 __all__ = [
     "BACKENDS",
@@ -57,7 +57,7 @@ def _compiled(name: str, params: BatchParams, custom: bool) -> bool:
     model, and numba asked for (``numba``) or installed (``auto``)."""
     if name not in ("auto", *BACKENDS):
         raise ValueError(f"`backend` must be one of auto, {', '.join(BACKENDS)} (got {name!r})")
-    if name == "numpy" or custom or not params.plain:
+    if name == "numpy" or custom or not params.plain or not params.obstacles.static_spheres:
         # the compiled kernels are the built-in model only: anything else runs on the
         # reference path, whichever backend was asked for
         return False
@@ -173,7 +173,7 @@ def _stepper(
 
         model = CompiledModel(params)
     else:
-        world = Spheres.from_params(params) if world is None else world
+        world = builtin_world(params) if world is None else world
         chosen = builtin_controller(params) if controller is None else controller
         recorded = len(recorded_steps(params, every, record))
         model = ReferenceModel(params, world, chosen, _vehicle(params, vehicle), recorded)

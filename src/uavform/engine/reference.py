@@ -17,7 +17,7 @@ from uavform.controllers.paper import PaperController
 from uavform.engine.model import ReferenceModel
 from uavform.engine.sample import Sample
 from uavform.vehicles.point_mass import PointMass
-from uavform.world.spheres import Spheres
+from uavform.world.shapes import builtin_world
 
 __all__ = ["Sample", "advance", "sample"]
 
@@ -33,7 +33,7 @@ def sample(P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array) -> Sam
     from uavform.vehicles.point_mass import PointMass
 
     controller = PaperController()
-    model = ReferenceModel(P, Spheres.from_params(P), controller, PointMass(), 0)
+    model = ReferenceModel(P, builtin_world(P), controller, PointMass(), 0)
     model.reset(())
     controller.offsets = o_prev
     return model.sample(0, p, v, p_l).sample

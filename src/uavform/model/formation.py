@@ -21,17 +21,15 @@ __all__ = [
 Array = NDArray[np.float64]
 
 
-def restricted_space(valid: NDArray[np.bool_], side: Array) -> NDArray[np.bool_]:
+def restricted_space(left: NDArray[np.bool_], right: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """The restricted-space flag ``χ(k) = b_L ∧ b_R`` (eq. 5).
 
-    ``valid`` ``(B, M)``: the obstacles valid in the leader's detection window (eq. 4, see
-    :meth:`uavform.world.contract.World.detection`); ``side`` m ``(B, M)``: positive on the
-    left of the route, negative on the right. ``b_L`` (``b_R``) is true when a valid obstacle
-    lies on the left (right). Returns ``(B,)`` bool.
+    ``left``, ``right`` ``(B, M)``: the obstacles valid in the leader's detection window (eq.
+    4) on the left and on the right of the route, as
+    :meth:`uavform.world.contract.World.detection` gives them. ``b_L`` (``b_R``) is true when
+    a valid obstacle lies on the left (right). Returns ``(B,)`` bool.
     """
-    left = np.any(valid & (side > 0.0), axis=1)
-    right = np.any(valid & (side < 0.0), axis=1)
-    return np.asarray(left & right)
+    return np.asarray(np.any(left, axis=1) & np.any(right, axis=1))
 
 
 def target_offsets(flag: NDArray[np.bool_], v_shape: Array, single_file: Array) -> Array:

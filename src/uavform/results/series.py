@@ -12,7 +12,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from uavform.config.obstacle_batch import ObstacleParams
 from uavform.model.geometry import min_pair_distance
+from uavform.world.shapes import Shapes
 from uavform.world.spheres import Spheres
 
 if TYPE_CHECKING:
@@ -80,16 +82,20 @@ def separation_of(pos: Array) -> Array:
 def clearance_series(run: Run) -> Array:
     """Obstacle clearance ``min_j d_ij(k)`` per recorded sample and UAV, m, ``(K+1, N)`` (see
     :func:`clearance_of`)."""
-    return clearance_of(run.position, run.scenario)
+    return clearance_of(run.position, run.scenario, run.t)
 
 
-def clearance_of(pos: Array, scenario: Scenario) -> Array:
-    """Obstacle clearance ``min_j d_ij`` of positions ``pos`` m ``(F, N, 3)`` among the
-    scenario's spheres, m, ``(F, N)``.
+def clearance_of(pos: Array, scenario: Scenario, times: Array | None = None) -> Array:
+    """Obstacle clearance ``min_j d_ij`` of positions ``pos`` m ``(F, N, 3)`` at ``times`` s
+    ``(F,)`` (``None``: all at ``t = 0``; only moving obstacles read it) among the scenario's
+    obstacles, m, ``(F, N)``.
 
     ``+inf`` everywhere when the scenario has no obstacles. Computed a chunk of UAV-samples at
-    a time (at most about 10⁶ UAV–obstacle pairs), so a swarm's memory stays small.
+    a time (at most about 10⁶ UAV–part pairs), so a swarm's memory stays small.
     """
+    obstacles = ObstacleParams.from_lists([scenario.obstacles])
+    if not obstacles.static_spheres:
+        return _shape_clearance(pos, obstacles, np.zeros(len(pos)) if times is None else times)
     world = Spheres.of_scenario(scenario)
     if not world.radii.size:
         return np.full(pos.shape[:2], np.inf)
@@ -99,6 +105,18 @@ def clearance_of(pos: Array, scenario: Scenario) -> Array:
     for a in range(0, len(flat), step):
         out[a : a + step] = world.distances(flat[a : a + step]).min(axis=-1)
     return out.reshape(pos.shape[:2])
+
+
+def _shape_clearance(pos: Array, obstacles: ObstacleParams, times: Array) -> Array:
+    """:func:`clearance_of` for obstacles of any shape, frames taken as a batch."""
+    out = np.empty(pos.shape[:2])
+    per_frame = max(1, pos.shape[1] * obstacles.kind.size)
+    chunk = max(1, 1_000_000 // per_frame)
+    for a in range(0, len(pos), chunk):
+        frames = pos[a : a + chunk]
+        world = Shapes(obstacles.repeat(len(frames)))
+        out[a : a + chunk] = world.clearance(frames, np.asarray(times[a : a + chunk], float))
+    return out
 
 
 def mode_windows(t: Array, mode: NDArray[np.bool_]) -> list[list[float]]:

@@ -17,8 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from uavform.config.obstacles import Obstacle, SphereObstacle
 from uavform.config.scenario import Scenario
-from uavform.config.sections import Obstacle
 
 __all__ = [
     "Corridor",
@@ -268,4 +268,6 @@ def generate_obstacles(
         spheres = _corridor(field, place, rng)
     else:
         spheres = _gap(field, place, rng)
-    return [Obstacle(center=(float(c[0]), float(c[1]), float(c[2])), radius=r) for c, r in spheres]
+    return [
+        SphereObstacle(center=(float(c[0]), float(c[1]), float(c[2])), radius=r) for c, r in spheres
+    ]

@@ -11,7 +11,7 @@ The controllers see obstacles only through these queries (docs/model.md, "World"
   inside) and the outward unit normal there — what an artificial potential field needs;
 - :meth:`World.clearance`: the smallest signed distance over the real obstacles, per point;
 - :meth:`World.detection`: which obstacles are *valid* for the restricted-space flag in the
-  leader's detection window, and on which side of the route they lie;
+  leader's detection window on the left of the route, and which on the right;
 - :meth:`World.behind`: whether points have not yet passed each obstacle's far side along a
   direction (formation-aware detection holds the flag until the formation is through).
 
@@ -65,13 +65,13 @@ class World(ABC):
     @abstractmethod
     def detection(
         self, leader: Array, t: Array, frame: Frame, reach: Array, lateral: Array
-    ) -> tuple[Mask, Array]:
-        """The obstacles *valid* for the restricted-space flag, and their side.
+    ) -> tuple[Mask, Mask]:
+        """The obstacles *valid* for the restricted-space flag on each side of the route.
 
         ``leader`` m ``(B, 3)``; ``t`` s ``(B,)``; ``frame`` the leader frame; ``reach``
-        (``R_det``) and ``lateral`` (``W_det``) m ``(B,)``. Returns ``valid`` ``(B, M)``
-        bool and ``side`` m ``(B, M)``: positive for an obstacle on the left of the route,
-        negative on the right (for spheres, ``q_j`` of eq. 4).
+        (``R_det``) and ``lateral`` (``W_det``) m ``(B,)``. Returns ``left`` and ``right``
+        ``(B, M)`` bool: valid and on the left (right) of the route (for spheres, eq. 4
+        with ``q_j > 0``, ``q_j < 0``). An extended obstacle may be on both sides.
         """
 
     @abstractmethod

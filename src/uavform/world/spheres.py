@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
+from uavform.config.obstacles import SphereObstacle
 from uavform.config.scenario import Scenario
 from uavform.world.contract import Frame, World
 
@@ -39,8 +40,11 @@ class Spheres(World):
     @classmethod
     def of_scenario(cls, scenario: Scenario) -> Spheres:
         """One scenario's spheres, unbatched: ``centers`` ``(M, 3)``, ``radii`` ``(M,)`` m
-        (for the measures and figures of a single run; :meth:`distances` takes them)."""
-        obs = scenario.obstacles
+        (for the measures and figures of a single run; :meth:`distances` takes them). Raises
+        ``ValueError`` when an obstacle is not a sphere."""
+        obs = [o for o in scenario.obstacles if isinstance(o, SphereObstacle)]
+        if len(obs) != len(scenario.obstacles):
+            raise ValueError("Spheres.of_scenario: every obstacle must be a sphere")
         centers = np.array([o.center for o in obs], dtype=np.float64).reshape(-1, 3)
         radii = np.array([o.radius for o in obs], dtype=np.float64)
         return cls(centers, radii, np.ones(len(obs), dtype=bool))
@@ -75,9 +79,10 @@ class Spheres(World):
 
     def detection(
         self, leader: Array, t: Array, frame: Frame, reach: Array, lateral: Array
-    ) -> tuple[Mask, Array]:
+    ) -> tuple[Mask, Mask]:
         """Eq. 4: valid when ``0 < s_j ≤ R_det``, ``|q_j| − ρ_j ≤ W_det`` and
-        ``|h_j| < ρ_j``; returns ``valid`` ``(B, M)`` and ``q_j`` m ``(B, M)``."""
+        ``|h_j| < ρ_j``, on the left when ``q_j > 0`` and on the right when ``q_j < 0``;
+        returns ``left``, ``right`` ``(B, M)``."""
         d_f, d_r, d_u = frame
         r = self.centers - leader[:, None, :]
         s = np.einsum("bmi,bi->bm", r, d_f)
@@ -89,7 +94,7 @@ class Spheres(World):
             & (np.abs(q) - self.radii <= lateral[:, None])
             & (np.abs(h) < self.radii)
         )
-        return np.asarray(valid), np.asarray(q)
+        return np.asarray(valid & (q > 0.0)), np.asarray(valid & (q < 0.0))
 
     def behind(self, points: Array, t: Array, direction: Array, margin: Array) -> Mask:
         """``(p_i − c_j)·direction ≤ ρ_j + margin``, ``(B, N, M)``."""
