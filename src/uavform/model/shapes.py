@@ -111,7 +111,8 @@ def window_sides(
     ``lateral`` ``W_det`` m ``(…)``. The core's cross-section is clipped to the slab
     ``0 < s ≤ R_det`` (a vertex counts when strictly ahead, an edge where it crosses a slab
     face), giving the left coordinates ``[q_lo, q_hi]`` it covers there. The part is valid when
-    that is not empty, ``q_lo + r ≥ −W_det``, ``q_hi − r ≤ W_det`` and the leader's altitude
+    that is not empty and, rounded by ``r``, reaches within ``W_det`` of the route
+    (``q_lo − r ≤ W_det`` and ``q_hi + r ≥ −W_det``), and the leader's altitude
     is strictly inside it (``|h| < h_part``); it is on the left when valid with ``q_hi > 0``,
     on the right with ``q_lo < 0``. For a point core (sphere, cylinder) this is eq. 4 exactly.
     Returns ``(left, right)`` bool ``(…)``.
@@ -143,8 +144,8 @@ def window_sides(
             )
     valid = (
         (lo <= hi)
-        & (hi - radius <= lateral)
-        & (lo + radius >= -lateral)
+        & (lo - radius <= lateral)
+        & (hi + radius >= -lateral)
         & (np.abs(h) < half[..., 2])
     )
     return np.asarray(valid & (hi > 0.0)), np.asarray(valid & (lo < 0.0))
