@@ -139,3 +139,14 @@ def test_padding_and_bounds_of_a_mixed_batch(tmp_path: Path) -> None:
     for x, y in ((200, 40), (400, 40), (450, 80)):
         for z in (0.0, 50.0):
             assert np.linalg.norm(np.array([x, y, z]) - centers[0, 1]) <= radii[0, 1] + 1e-9
+
+
+def test_the_cbf_filter_refuses_shapes_it_has_no_barrier_for() -> None:
+    box = {"shape": "box", "center": [300.0, 0.0, 20.0], "size": [10.0, 10.0, 10.0]}
+    moving = {"center": [300.0, 0.0, 20.0], "radius": 5.0, "velocity": [0.0, 1.0, 0.0]}
+    for entry, what in ((box, "a box"), (moving, "a moving sphere")):
+        with pytest.raises(ScenarioError) as err:
+            load_scenario("paper", {"controller.safety_filter": "cbf", "obstacles": [entry]})
+        assert f"controller.safety_filter: needs every obstacle to be a sphere at rest " \
+               f"(obstacles.0 is {what})" in err.value.lines[0]  # fmt: skip
+    load_scenario("paper", {"controller.safety_filter": "cbf"})  # the paper's spheres: fine

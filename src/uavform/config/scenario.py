@@ -109,6 +109,19 @@ def _cross_field_problems(
     return problems
 
 
+def _filter_problems(options: ControllerOptions, obstacles: tuple[Obstacle, ...]) -> list[Problem]:
+    """The CBF filter's barriers are written for spheres at rest."""
+    if options.safety_filter != "cbf":
+        return []
+    for j, ob in enumerate(obstacles):
+        if ob.shape != "sphere" or ob.velocity != (0.0, 0.0, 0.0):
+            what = f"a moving {ob.shape}" if ob.velocity != (0.0, 0.0, 0.0) else f"a {ob.shape}"
+            rule = "needs every obstacle to be a sphere at rest"
+            return [("controller.safety_filter", f"{rule} (obstacles.{j} is {what})",
+                     ("controller.safety_filter", f"obstacles.{j}"))]  # fmt: skip
+    return []
+
+
 def _start_positions(lead: Leader, form: Formation) -> list[tuple[float, float, float]]:
     fx, fy, _ = lead.heading
     sx, sy, sz = lead.start
@@ -140,6 +153,7 @@ class Scenario(_Section):
         problems += disturbance_problems(
             self.disturbances, self.formation.count, self.simulation.duration
         )
+        problems += _filter_problems(self.controller, self.obstacles)
         if problems:
             raise CrossFieldError(problems)
         return self
