@@ -137,3 +137,24 @@ def test_a_variant_the_sweep_cannot_take_is_refused_before_anything_runs(
     assert "Traceback" not in err
     assert f"error: {sweep}: variant cbf: " in err and "escape_gain" in err
     assert not out.exists()
+
+
+def test_variants_that_cannot_fly_a_world_are_left_out_or_refused(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    Path("walls.toml").write_text(
+        '[simulation]\nduration = 2.0\n[[obstacles]]\nshape = "wall"\n'
+        "points = [[100, 30], [300, 30]]\nthickness = 2\nbottom = 0\ntop = 50\n",
+        encoding="utf-8",
+    )
+    assert main(["compare", "walls.toml", "--variants", "paper,cbf", "--no-figures"]) == 2
+    refusal = (
+        "--variants: cbf cannot run on walls: controller.safety_filter: needs every obstacle "
+        "to be a sphere at rest (obstacles.0 is a wall)"
+    )
+    assert refusal in capsys.readouterr().err
+    assert main(["compare", "walls.toml", "--no-figures"]) == 0
+    assert "note: cbf left out" in capsys.readouterr().err
+    data = json.loads(Path("runs/compare-walls/comparison.json").read_text())
+    names = [v["name"] for v in data["variants"]]
+    assert "cbf" not in names and names[0] == "paper" and len(names) == len(VARIANTS) - 1

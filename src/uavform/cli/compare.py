@@ -28,6 +28,7 @@ from uavform.compare.variants import (
     comparison_data,
     parse_variants,
     user_variant,
+    variant_problem,
 )
 from uavform.config.scenario import Scenario, ScenarioError, load_scenario, parse_override
 from uavform.output.folder import output_path_problem
@@ -126,6 +127,7 @@ def compare(
         taken = [n if isinstance(n, str) else n.name for n in names]
         names.append(user_variant(spec, taken))
     sc = load_scenario(scenario, dict(parse_override(s) for s in sets))
+    names = _applicable(sc, names, explicit=variants_text is not None)
     if runs is not None and sweep_file is None:
         raise ScenarioError(["error: --runs: needs --sweep"])
     plan = None if sweep_file is None else _sweep_plan(sweep_file, sc, names, runs)
@@ -171,6 +173,22 @@ def compare(
     write_compare_folder(folder, data, results, figures=not no_figures, sweep_figure=sweep_figure)
     _summary(data)
     click.echo(f"wrote {folder}/ (table: {folder / 'comparison.md'})")
+
+
+def _applicable(sc: Scenario, names: list[str | Variant], explicit: bool) -> list[str | Variant]:
+    """The variants that can run on ``sc``: one named with --variants that cannot is an
+    error; of the default list, those that cannot are left out with a note."""
+    kept: list[str | Variant] = []
+    for entry in names:
+        problem = variant_problem(sc, entry)
+        name = entry if isinstance(entry, str) else entry.name
+        if problem is None:
+            kept.append(entry)
+        elif explicit:
+            raise ScenarioError([f"error: --variants: {name} cannot run on {sc.name}: {problem}"])
+        else:
+            click.echo(f"note: {name} left out: {problem}", err=True)
+    return kept
 
 
 def _summary(data: dict[str, Any]) -> None:

@@ -153,6 +153,17 @@ def variant_scenario(scenario: Scenario, variant: Variant | str) -> Scenario:
     return scenario.with_overrides(resolve_variant(variant).overrides)
 
 
+def variant_problem(scenario: Scenario, variant: Variant | str) -> str | None:
+    """Why ``variant`` cannot run on ``scenario`` (the first refusal of its options, such as
+    the CBF filter on a world of boxes), or ``None`` when it can."""
+    try:
+        variant_scenario(scenario, variant)
+    except ScenarioError as exc:
+        first = exc.lines[0] if exc.lines else "refused"
+        return first.split(": ", 2)[-1]
+    return None
+
+
 @dataclass(frozen=True)
 class VariantResult:
     """One variant's run on the scenario: its :class:`Run`, metrics and wall time (s), and
