@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 
 from uavform.compare.variants import VariantResult
 from uavform.figures import style as ps
+from uavform.figures.obstacles import draw_motion, draw_outlines
 from uavform.results.series import clearance_series, position_errors, separation_series
 
 __all__ = [
@@ -79,7 +80,8 @@ def plot_compare_trajectories(results: Sequence[VariantResult], ax: Axes | None 
     span = np.maximum(hi - lo, 1.0)
     ratio = float(span[0] / span[1])
     ax = ps.new_axes(ax, (13.0, float(np.clip(10.5 / ratio + 1.6, 3.5, 8.0))))
-    ps.draw_obstacle_circles(ax, first.scenario)
+    draw_outlines(ax, first.scenario)
+    draw_motion(ax, first.scenario, float(first.t[-1]))
     for r, style in zip(results, variant_styles(len(results)), strict=True):
         for i in range(r.run.count):
             p = r.run.position[:, i]

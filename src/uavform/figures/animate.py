@@ -24,9 +24,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.colors import to_rgba_array
 from matplotlib.figure import Figure
+from matplotlib.transforms import Affine2D
 from numpy.typing import NDArray
 
 from uavform.figures import style as ps
+from uavform.figures.obstacles import draw_outlines, draw_solids
+from uavform.figures.outlines import is_moving, parts_extent
 from uavform.results.series import clearance_of, mode_windows, separation_of
 
 if TYPE_CHECKING:
@@ -101,7 +104,7 @@ class _Scene:
         self.k = _sample_index(run.t, times) if len(run.t) > 1 else np.zeros(len(times), int)
         pos = run.position[self.k]
         self.sep = separation_of(pos)
-        self.clear = clearance_of(pos, run.scenario).min(axis=1, initial=np.inf)
+        self.clear = clearance_of(pos, run.scenario, run.t[self.k]).min(axis=1, initial=np.inf)
         self.windows = mode_windows(run.t, run.mode)
         self.colors = to_rgba_array(ps.uav_colors(run.count))
         lo, hi = ps.data_extent(run, [0, 1, 2])
@@ -111,6 +114,11 @@ class _Scene:
         self.centre = (lo_b + hi_b) / 2
         self.half = max(0.65 * float((hi_b - lo_b).max()) + 30.0, 60.0)
         self.lo, self.hi = lo, hi
+        obstacles = run.scenario.obstacles
+        boxes = [parts_extent(ob.parts()) for ob in obstacles]
+        self.boxes = (np.array([b[0] for b in boxes]).reshape(-1, 3),
+                      np.array([b[1] for b in boxes]).reshape(-1, 3))  # fmt: skip
+        self.speeds = np.array([ob.velocity for ob in obstacles], dtype=np.float64).reshape(-1, 3)
         self.fig = Figure(figsize=(9.6, 6.0) if not self.is3d else (9.6, 7.2), dpi=100)
         FigureCanvasAgg(self.fig)
         if self.is3d:
@@ -128,9 +136,10 @@ class _Scene:
         if self.is3d:
             from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
-            self.spheres: list[Any] = []
-            if not self.follow:
-                ps.draw_obstacle_spheres(ax, run.scenario, resolution=20)
+            self.solid: list[Any] = []
+            if not self.follow:  # the obstacles at rest, once; the moving ones every frame
+                still = [ob for ob in run.scenario.obstacles if not is_moving(ob)]
+                draw_solids(ax, still, resolution=20)
             self.trails = Line3DCollection([], linewidths=1.6)
             ax.add_collection(self.trails)
             groups = [[i] for i in range(run.count)] if run.count <= _SMALL else [None]
@@ -149,7 +158,12 @@ class _Scene:
             ax.set_proj_type("ortho")
             ax.view_init(elev=30, azim=-125)
         else:
-            ps.draw_obstacle_circles(ax, run.scenario, label=False)
+            drawn = draw_outlines(ax, run.scenario, label=False)
+            self.moving = [
+                (art, np.asarray(ob.velocity))
+                for ob, art in zip(run.scenario.obstacles, drawn, strict=True)
+                if is_moving(ob)
+            ]
             ax.add_collection(self.trails)
             small = run.count <= _SMALL
             first = run.position[0, :, :2]  # the first frame moves them where they belong
@@ -209,30 +223,23 @@ class _Scene:
             -1, 4
         )
 
-    def _clipped_spheres(self, mid: Array) -> None:
-        """The obstacles inside the moving window, cut at its walls (3-D Axes do not clip
-        surfaces): vertices outside the window are moved onto it, so a sphere the window
-        cuts shows a flat face there, as a solid would."""
-        for sphere in self.spheres:
-            sphere.remove()
-        centers, radii = ps.obstacle_arrays(self.run.scenario)
-        lo, hi = mid - self.half, mid + self.half
-        near = (centers[:, :2] + radii[:, None] > lo) & (centers[:, :2] - radii[:, None] < hi)
-        inside = near.all(axis=1)  # overlaps the window in x and in y
-        u = np.linspace(0.0, 2.0 * np.pi, 20)
-        v = np.linspace(0.0, np.pi, 10)
-        self.spheres = [
-            self.ax.plot_surface(
-                np.clip(c[0] + r * np.outer(np.cos(u), np.sin(v)), lo[0], hi[0]),
-                np.clip(c[1] + r * np.outer(np.sin(u), np.sin(v)), lo[1], hi[1]),
-                c[2] + r * np.outer(np.ones_like(u), np.cos(v)),
-                color=ps.OBSTACLE_FACE,
-                alpha=0.35,
-                linewidth=0.0,
-                shade=True,
-            )
-            for c, r in zip(centers[inside], radii[inside], strict=True)
-        ]
+    def _solids(self, mid: Array | None, t: float) -> None:
+        """The 3-D obstacles at time ``t`` s. Following (``mid``: the window's centre, m):
+        those inside the moving window, cut at its walls (3-D Axes do not clip surfaces):
+        vertices outside the window are moved onto it, so an obstacle the window cuts shows
+        a flat face there, as a solid would. Otherwise only the moving ones (the others are
+        drawn once)."""
+        for art in self.solid:
+            art.remove()
+        lo_t, hi_t = self.boxes[0] + self.speeds * t, self.boxes[1] + self.speeds * t
+        if mid is None:
+            chosen = np.any(self.speeds != 0.0, axis=1)
+            window = None
+        else:
+            window = (mid - self.half, mid + self.half)
+            chosen = ((hi_t[:, :2] > window[0]) & (lo_t[:, :2] < window[1])).all(axis=1)
+        obstacles = [ob for ob, c in zip(self.run.scenario.obstacles, chosen, strict=True) if c]
+        self.solid = draw_solids(self.ax, obstacles, t=t, resolution=20, window=window)
 
     def update(self, f: int) -> list[Any]:
         run, k, t = self.run, int(self.k[f]), float(self.times[f])
@@ -252,9 +259,13 @@ class _Scene:
                 line.set_data_3d(p[:, 0], p[:, 1], p[:, 2])
             self.goal.set_data_3d(goal[:, 0], goal[:, 1], goal[:, 2])
             self.leader.set_data_3d([lead[0]], [lead[1]], [lead[2]])
-            if self.follow:
-                self._clipped_spheres(mid)
+            if self.follow or self.speeds.any():
+                self._solids(mid if self.follow else None, float(run.t[k]))
         else:
+            for artists, v in self.moving:  # a moving obstacle's footprint, moved by v t
+                step = Affine2D().translate(v[0] * run.t[k], v[1] * run.t[k]) + self.ax.transData
+                for art in artists:
+                    art.set_transform(step)
             self.uavs.set_offsets(pos[:, :2])
             self.goal.set_offsets(goal[:, :2])
             self.leader.set_data([lead[0]], [lead[1]])

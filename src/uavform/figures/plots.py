@@ -19,6 +19,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from uavform.figures import obstacles as obs
 from uavform.figures import style as ps
 from uavform.figures.disturbances import plot_disturbances
 from uavform.figures.snapshots import plot_snapshots
@@ -45,12 +46,19 @@ __all__ = [
 ]
 
 
+def _duration(run: Run) -> float:
+    """The last recorded time, s (0 for a run without samples)."""
+    return float(run.t[-1]) if len(run.t) else 0.0
+
+
 # -- trajectories -----------------------------------------------------------------------------
 def plot_trajectories_3d(run: Run, ax: Any = None) -> Any:
-    """3-D flight paths of every UAV (m), leader path dashed, obstacles as spheres to scale.
+    """3-D flight paths of every UAV (m), leader path dashed, obstacles as solids to scale.
 
-    Paper Fig. 2. ``run.position``: ``(K+1, N, 3)``. Axes are equal in scale (box aspect set
-    from the data ranges). ``ax`` must be a 3-D Axes when given; returns it.
+    Paper Fig. 2. Moving obstacles are drawn where they are at ``t = 0``, with a dashed
+    arrow to where they are at the end. ``run.position``: ``(K+1, N, 3)``. Axes are equal in
+    scale (box aspect set from the data ranges). ``ax`` must be a 3-D Axes when given;
+    returns it.
     """
     lo, hi = ps.data_extent(run, [0, 1, 2])
     span = np.maximum(hi - lo, 1.0)
@@ -63,7 +71,8 @@ def plot_trajectories_3d(run: Run, ax: Any = None) -> Any:
         ax = fig.add_subplot(projection="3d")
         fig.subplots_adjust(left=0.0, right=0.86, bottom=0.0, top=0.95)
         zoom = 2.0 if long_axis is not None else 1.0
-    ps.draw_obstacle_spheres(ax, run.scenario)
+    obs.draw_solids(ax, run.scenario.obstacles)
+    obs.draw_motion(ax, run.scenario, _duration(run), dims=3)
     colors = ps.uav_colors(run.count)
     for i in ps.drawn_uavs(run.count):
         c = colors[i]
@@ -93,9 +102,9 @@ def plot_trajectories_3d(run: Run, ax: Any = None) -> Any:
     handles, labels = ps.compact_legend(*ax.get_legend_handles_labels())
     if run.scenario.obstacles:
         handles += ps.proxy_handles(
-            [("obstacle", {"facecolor": ps.OBSTACLE_FACE, "edgecolor": ps.OBSTACLE_EDGE})]
+            [(obs.OBSTACLE_LABEL, {"facecolor": ps.OBSTACLE_FACE, "edgecolor": ps.OBSTACLE_EDGE})]
         )
-        labels.append("obstacle")
+        labels.append(obs.OBSTACLE_LABEL)
     ax.legend(
         handles,
         labels,
@@ -109,10 +118,12 @@ def plot_trajectories_3d(run: Run, ax: Any = None) -> Any:
 
 
 def plot_trajectories_xy(run: Run, ax: Axes | None = None) -> Axes:
-    """Horizontal-plane (x–y, m) paths with obstacle outlines at radius ρ, equal aspect.
+    """Horizontal-plane (x–y, m) paths with the obstacles' footprints to scale, equal aspect.
 
-    Paper Fig. 4. Dotted rings mark where obstacle repulsion starts (``ρ + d_obs``); circles
-    mark the start of each path, the leader path is dashed. Returns the Axes.
+    Paper Fig. 4. Dotted outlines ``d_obs`` outside each footprint mark where obstacle
+    repulsion starts; moving obstacles stand where they are at ``t = 0``, with a dashed arrow
+    to their faded footprint at the end. Circles mark the start of each path, the leader path
+    is dashed. Returns the Axes.
     """
     lo, hi = ps.data_extent(run, [0, 1])
     span = np.maximum(hi - lo, 1.0)
@@ -122,7 +133,8 @@ def plot_trajectories_xy(run: Run, ax: Axes | None = None) -> Axes:
     else:  # room on the right for the legend
         size = (float(np.clip(6.5 * ratio + 3.0, 5.0, 13.0)), 7.5)
     ax = ps.new_axes(ax, size)
-    ps.draw_obstacle_circles(ax, run.scenario, influence=True)
+    obs.draw_outlines(ax, run.scenario, influence=True)
+    obs.draw_motion(ax, run.scenario, _duration(run))
     colors = ps.uav_colors(run.count)
     for i in ps.drawn_uavs(run.count):
         c = colors[i]

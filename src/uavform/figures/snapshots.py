@@ -16,6 +16,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from uavform.figures import style as ps
+from uavform.figures.obstacles import OBSTACLE_LABEL, draw_outlines
+from uavform.figures.outlines import core_reach, route_span, shift_at
 from uavform.results.run import Run
 from uavform.results.series import position_errors
 
@@ -44,20 +46,36 @@ def _forward_extent(offsets: Sequence[Sequence[float]]) -> float:
     return max(f) - min(f)
 
 
+def _obstacle_spans(run: Run) -> list[tuple[float, float, float]]:
+    """Per obstacle, ``(s_lo, s_hi, s_core)`` m along the leader's forward axis from its start:
+    the stretch of the route it covers (a moving one: wherever it is over the run) and the
+    nearest point of its core (:func:`uavform.figures.outlines.core_reach`, at ``t = 0``)."""
+    sc = run.scenario
+    start = np.array(sc.leader.start)
+    d_f, _, _ = ps.leader_frame(sc)
+    end = float(run.t[-1]) if len(run.t) else 0.0
+    out = []
+    for ob in sc.obstacles:
+        parts = ob.parts()
+        spans = [route_span(parts, start - shift_at(ob, t), d_f) for t in (0.0, end)]
+        lo, hi = min(a for a, _ in spans), max(b for _, b in spans)
+        out.append((lo, hi, core_reach(parts, start, d_f)))
+    return out
+
+
 def obstacle_regions(run: Run) -> list[tuple[float, float]]:
     """Obstacle regions ``[s_start, s_end]`` along the leader's forward axis, m from its start.
 
-    Each obstacle covers ``s_j ± ρ_j``; two obstacles belong to one region when the gap between
-    them is shorter than the formation length plus ``2 d_obs`` — then there is no moment when
-    the whole formation is out of reach of both. Sorted by ``s_start``.
+    Each obstacle covers the stretch between its parts' near and far sides along the route
+    (``s_j ± ρ_j`` for a sphere; a moving obstacle: the stretch it sweeps over the run); two
+    obstacles belong to one region when the gap between them is shorter than the formation
+    length plus ``2 d_obs`` — then there is no moment when the whole formation is out of
+    reach of both. Sorted by ``s_start``.
     """
     sc = run.scenario
-    centers, radii = ps.obstacle_arrays(sc)
-    if not radii.size:
+    spans = sorted((a, b) for a, b, _ in _obstacle_spans(run))
+    if not spans:
         return []
-    d_f, _, _ = ps.leader_frame(sc)
-    s = (centers - np.array(sc.leader.start)) @ d_f
-    spans = sorted(zip(s - radii, s + radii, strict=True))
     form = sc.formation
     gap = max(_forward_extent(form.v_shape), _forward_extent(form.single_file))
     gap += 2 * sc.control.d_obs
@@ -74,28 +92,27 @@ def snapshot_times(run: Run) -> list[Snapshot]:
     """The panels of :func:`plot_snapshots`, in time order.
 
     Along the leader's forward axis, per region ``[a, b]`` (see :func:`obstacle_regions`), with
-    ``a*`` the nearer of ``a − d_obs`` and the detection range ahead of the region's first
-    obstacle centre: *before* is the last V-shape sample with the formation front short of
-    ``a*`` (after the previous region's *after*); *within* is the sample where the formation
-    overlaps the region with its centre nearest the region's middle, preferring single-file
-    samples; *after* is the first sample, before the next region's ``a*``, with every UAV past
-    ``b + d_obs`` and tracking within 1 m — failing that, the first V-shape sample with every UAV
-    past ``b``. Panels the run never reaches are left out (and every region after one it ends
-    in); with none at all: start, middle and end.
+    ``a*`` the nearer of ``a − d_obs`` and the detection range ahead of the nearest core point
+    of the region's obstacles (a sphere's: its centre): *before* is the last V-shape sample with
+    the formation front short of ``a*`` (after the previous region's *after*); *within* is the
+    sample where the formation overlaps the region with its centre nearest the region's middle,
+    preferring single-file samples; *after* is the first sample, before the next region's
+    ``a*``, with every UAV past ``b + d_obs`` and tracking within 1 m — failing that, the first
+    V-shape sample with every UAV past ``b``. Panels the run never reaches are left out (and
+    every region after one it ends in); with none at all: start, middle and end.
     """
     sc = run.scenario
     start = np.array(sc.leader.start)
     d_f, _, _ = ps.leader_frame(sc)
     s = (run.position - start) @ d_f  # (K+1, N), m along the route
     front, back, mid = s.max(axis=1), s.min(axis=1), s.mean(axis=1)
-    centers, _ = ps.obstacle_arrays(sc)
-    s_obs = (centers - start) @ d_f
+    spans = _obstacle_spans(run)
     v_mode = ~run.mode
     settled = (position_errors(run).max(axis=1) < _SETTLED) & v_mode
     d_obs = sc.control.d_obs
     regions = obstacle_regions(run)
     near = [
-        min(a - d_obs, float(s_obs[(s_obs >= a) & (s_obs <= b)].min()) - sc.detection.range)
+        min(a - d_obs, min(c for lo, hi, c in spans if a <= lo and hi <= b) - sc.detection.range)
         for a, b in regions
     ]
     k_all = np.arange(len(run.t))
@@ -132,7 +149,7 @@ def _draw_snapshot(ax: Axes, run: Run, snap: Snapshot, half: float, title: str) 
     k = snap.index
     colors = ps.uav_colors(run.count)
     centre = run.position[k, :, :2].mean(axis=0)
-    ps.draw_obstacle_circles(ax, run.scenario, label=False)
+    draw_outlines(ax, run.scenario, t=float(run.t[k]), label=False)  # moving ones: at t_k
     k0 = max(0, k - round(_TRAIL / run.scenario.simulation.dt))
     lp = run.leader_position
     ax.plot(lp[:, 0], lp[:, 1], "--", color=ps.LEADER_COLOR, lw=0.6, alpha=0.5, zorder=2)
@@ -169,7 +186,7 @@ def _snapshot_legend(run: Run) -> list[Any]:
     ]
     if run.scenario.obstacles:
         items.append(
-            ("obstacle (radius ρ)", {"facecolor": ps.OBSTACLE_FACE, "edgecolor": ps.OBSTACLE_EDGE})
+            (OBSTACLE_LABEL, {"facecolor": ps.OBSTACLE_FACE, "edgecolor": ps.OBSTACLE_EDGE})
         )
     return ps.proxy_handles(items)
 
@@ -179,9 +196,10 @@ def plot_snapshots(run: Run, ax: Sequence[Axes] | None = None) -> list[Axes]:
 
     Paper Fig. 3. The panels are :func:`snapshot_times` — one row per obstacle region, or
     start/middle/end without obstacles. Each shows the UAVs (filled), their desired positions
-    ``p_i^d`` (hollow), the leader (×), the obstacles at radius ρ, time and mode. Every panel
-    covers the same square, so distances compare across panels. ``ax``: one Axes per snapshot
-    (``len(snapshot_times(run))``). Returns the list of Axes drawn into.
+    ``p_i^d`` (hollow), the leader (×), the obstacles to scale (moving ones where they are at
+    that moment), time and mode. Every panel covers the same square, so distances compare across
+    panels. ``ax``: one Axes per snapshot (``len(snapshot_times(run))``). Returns the list of
+    Axes drawn into.
     """
     snaps = snapshot_times(run)
     regions = obstacle_regions(run)

@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from uavform.figures.outlines import obstacles_extent
 from uavform.results.series import mode_windows
-from uavform.world.spheres import Spheres
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -35,15 +35,12 @@ __all__ = [
     "SINGLE_FILE_COLOR",
     "compact_legend",
     "data_extent",
-    "draw_obstacle_circles",
-    "draw_obstacle_spheres",
     "drawn_note",
     "drawn_uavs",
     "finish_time_axes",
     "leader_frame",
     "mark_minimum",
     "new_axes",
-    "obstacle_arrays",
     "outside_legend",
     "proxy_handles",
     "shade_single_file",
@@ -137,12 +134,6 @@ def leader_frame(scenario: Scenario) -> tuple[Array, Array, Array]:
     return np.array(d_f), np.array(d_r), np.array(d_u)
 
 
-def obstacle_arrays(scenario: Scenario) -> tuple[Array, Array]:
-    """Obstacle centres ``(M, 3)`` m and radii ``(M,)`` m (``M = 0`` gives empty arrays)."""
-    world = Spheres.of_scenario(scenario)
-    return world.centers, world.radii
-
-
 def shade_single_file(ax: Axes, run: Run, *, label: bool = True) -> None:
     """Lightly shade every single-file window ``[t_on, t_off]`` (s) of ``run`` on a time axis."""
     for i, (a, b) in enumerate(mode_windows(run.t, run.mode)):
@@ -183,69 +174,6 @@ def finish_time_axes(ax: Axes, run: Run, ylabel: str, title: str) -> None:
     outside_legend(ax)
 
 
-def draw_obstacle_circles(
-    ax: Axes,
-    scenario: Scenario,
-    *,
-    influence: bool = False,
-    label: bool = True,
-) -> None:
-    """Horizontal outlines of the spherical obstacles: circles of radius ``ρ_j`` (m) in x–y.
-
-    With ``influence``, also a dotted circle at ``ρ_j + d_obs`` where the APF repulsion starts.
-    """
-    from matplotlib.patches import Circle
-
-    centers, radii = obstacle_arrays(scenario)
-    d_obs = scenario.control.d_obs
-    for j, (c, r) in enumerate(zip(centers, radii, strict=True)):
-        first = label and j == 0
-        ax.add_patch(
-            Circle(
-                (c[0], c[1]),
-                r,
-                facecolor=OBSTACLE_FACE,
-                edgecolor=OBSTACLE_EDGE,
-                alpha=0.6,
-                lw=1.0,
-                zorder=1,
-                label="obstacle (radius ρ)" if first else None,
-            )
-        )
-        if influence:
-            ax.add_patch(
-                Circle(
-                    (c[0], c[1]),
-                    r + d_obs,
-                    fill=False,
-                    edgecolor=OBSTACLE_EDGE,
-                    ls=":",
-                    lw=0.8,
-                    zorder=1,
-                    label=f"repulsion starts (ρ + d_obs, d_obs = {d_obs:g} m)" if first else None,
-                )
-            )
-
-
-def draw_obstacle_spheres(ax: Any, scenario: Scenario, resolution: int = 24) -> None:
-    """Spheres of radius ``ρ_j`` (m) at ``c_j`` on a 3-D Axes, translucent so paths show."""
-    centers, radii = obstacle_arrays(scenario)
-    u = np.linspace(0.0, 2.0 * np.pi, resolution)
-    v = np.linspace(0.0, np.pi, resolution // 2)
-    cu, su, cv, sv = np.cos(u), np.sin(u), np.cos(v), np.sin(v)
-    for c, r in zip(centers, radii, strict=True):
-        ax.plot_surface(
-            c[0] + r * np.outer(cu, sv),
-            c[1] + r * np.outer(su, sv),
-            c[2] + r * np.outer(np.ones_like(u), cv),
-            color=OBSTACLE_FACE,
-            alpha=0.35,
-            linewidth=0.0,
-            shade=True,
-            clip_on=False,  # a zoomed 3-D box reaches past the square Axes it lives in
-        )
-
-
 def proxy_handles(items: Sequence[tuple[str, dict[str, Any]]]) -> list[Any]:
     """Legend proxies: ``(label, style)`` pairs, a style with ``facecolor`` becomes a patch."""
     from matplotlib.lines import Line2D
@@ -261,13 +189,14 @@ def proxy_handles(items: Sequence[tuple[str, dict[str, Any]]]) -> list[Any]:
 
 
 def data_extent(run: Run, dims: Sequence[int]) -> tuple[Any, Any]:
-    """Lower and upper corners over UAVs, leader and obstacle surfaces, m, ``(len(dims),)``."""
+    """Lower and upper corners over UAVs, leader and obstacles (moving ones at the first and
+    the last sample), m, ``(len(dims),)``."""
     pts = np.concatenate([run.position.reshape(-1, 3), run.leader_position])[:, dims]
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    centers, radii = obstacle_arrays(run.scenario)
-    if radii.size:
-        lo = np.minimum(lo, (centers[:, dims] - radii[:, None]).min(axis=0))
-        hi = np.maximum(hi, (centers[:, dims] + radii[:, None]).max(axis=0))
+    times = [float(run.t[0]), float(run.t[-1])] if len(run.t) else [0.0]
+    box = obstacles_extent(run.scenario, times)
+    if box is not None:
+        lo, hi = np.minimum(lo, box[0][dims]), np.maximum(hi, box[1][dims])
     return lo, hi
 
 

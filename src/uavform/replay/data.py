@@ -21,15 +21,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.figures import style as ps
+from uavform.figures.outlines import is_moving
 from uavform.results.series import clearance_of, mode_windows, separation_of
-from uavform.world.spheres import Spheres
 
 if TYPE_CHECKING:
+    from uavform.config.scenario import Scenario
     from uavform.results.run import Run
 
 __all__ = [
     "ReplayLimits",
     "frame_indices",
+    "obstacle_data",
     "replay_data",
     "uav_subset",
 ]
@@ -105,6 +107,25 @@ def _metric(metrics: dict[str, Any], key: str) -> float | None:
     return float(value) if isinstance(value, int | float) and math.isfinite(value) else None
 
 
+def obstacle_data(scenario: Scenario) -> list[dict[str, Any]]:
+    """The scenario's obstacles as the page draws them, one dict per obstacle: ``shape`` (its
+    name), ``parts`` (one list per part, docs/model.md "Obstacle shapes": ``[kind, c_x, c_y,
+    c_z, r, a, w, h, u_x, u_y]`` — kind 0 a sphere of radius ``r``, 1 a prism; m, the axis
+    ``u`` unitless) at ``t = 0``, and ``velocity`` m/s ``[v_x, v_y, v_z]`` for a moving one."""
+    out = []
+    for ob in scenario.obstacles:
+        parts = [
+            [p.kind, *(round(float(x), 4) for x in (*p.center, p.radius, *p.half)),
+             *(round(float(x), 6) for x in p.axis)]
+            for p in ob.parts()
+        ]  # fmt: skip
+        item: dict[str, Any] = {"shape": ob.shape, "parts": parts}
+        if is_moving(ob):
+            item["velocity"] = [round(float(v), 6) for v in ob.velocity]
+        out.append(item)
+    return out
+
+
 def replay_data(
     run: Run, metrics: dict[str, Any] | None = None, limits: ReplayLimits | None = None
 ) -> dict[str, Any]:
@@ -121,12 +142,10 @@ def replay_data(
     uavs = uav_subset(run.count, limits)
     frames = frame_indices(run.t, len(uavs), limits)
     pos_all = run.position[frames]  # every UAV: the live measures cover those not drawn too
-    world = Spheres.of_scenario(sc)
-    centers, radii = world.centers, world.radii
     lo, hi = ps.data_extent(run, [0, 1, 2])
     colors = ps.uav_colors(run.count)
     return {
-        "format": 1,
+        "format": 2,
         "scenario": {"name": sc.name, "description": sc.description},
         "t": [round(float(x), 6) for x in run.t[frames]],
         "dt": sc.simulation.dt,
@@ -139,14 +158,11 @@ def replay_data(
         "desired": _b64(run.desired_position[frames][:, uavs]),
         "leader": _b64(run.leader_position[frames]),
         "separation": _finite(separation_of(pos_all)),
-        "clearance": _finite(clearance_of(pos_all, sc).min(axis=1, initial=np.inf)),
+        "clearance": _finite(clearance_of(pos_all, sc, run.t[frames]).min(axis=1, initial=np.inf)),
         "min_separation": _metric(metrics, "min_separation"),
         "min_clearance": _metric(metrics, "min_obstacle_clearance"),
         "mode_windows": mode_windows(run.t, run.mode),
-        "obstacles": {
-            "center": centers.round(4).tolist(),
-            "radius": radii.round(4).tolist(),
-        },
+        "obstacles": obstacle_data(sc),
         "bounds": {"lo": lo.round(3).tolist(), "hi": hi.round(3).tolist()},
         "colors": {
             "single_file": ps.SINGLE_FILE_COLOR,
