@@ -97,7 +97,7 @@ def render_replay(
     """The complete ``replay.html`` of ``run`` (see the module contract)."""
     data = replay_data(run, metrics, limits)
     library = _inline_script(plotly_js())
-    page_js = _inline_script(_asset("replay.js"))
+    page_js = _inline_script(_asset("obstacles.js") + "\n" + _asset("replay.js"))
     # 'unsafe-eval': plotly's WebGL layer (regl) compiles its shaders' glue code at run time.
     csp = (
         "default-src 'none'; "

@@ -49,37 +49,11 @@
     ? D.uav_ids.map((_, s) => ({ members: [s], color: D.uav_colors[s] }))
     : [{ members: D.uav_ids.map((_, s) => s), color: SWARM_TRAIL }];
 
-  const sphereMesh = () => {
-    const x = []; const y = []; const z = []; const i = []; const j = []; const k = [];
-    // About 30,000 vertices in all: round spheres for a few obstacles, coarser for a forest.
-    const nu = Math.max(8, Math.min(24, Math.floor(Math.sqrt(60000 / D.obstacles.radius.length))));
-    const nv = Math.max(4, Math.round(nu / 2));
-    D.obstacles.center.forEach((c, o) => {
-      const r = D.obstacles.radius[o];
-      const base = x.length;
-      for (let v = 0; v <= nv; v++) {
-        const th = (Math.PI * v) / nv;
-        for (let u = 0; u < nu; u++) {
-          const ph = (2 * Math.PI * u) / nu;
-          x.push(c[0] + r * Math.sin(th) * Math.cos(ph));
-          y.push(c[1] + r * Math.sin(th) * Math.sin(ph));
-          z.push(c[2] + r * Math.cos(th));
-        }
-      }
-      for (let v = 0; v < nv; v++) {
-        for (let u = 0; u < nu; u++) {
-          const a = base + v * nu + u;
-          const b = base + v * nu + ((u + 1) % nu);
-          i.push(a, a); j.push(a + nu, b + nu); k.push(b + nu, b); // one winding: smooth normals
-        }
-      }
-    });
-    return {
-      type: "mesh3d", x, y, z, i, j, k, color: C.obstacle_face, opacity: 0.45,
-      flatshading: false, hoverinfo: "skip", name: "obstacles",
-      lighting: { ambient: 0.55, diffuse: 0.7, specular: 0.1 },
-    };
-  };
+  // The obstacles (obstacles.js): meshes for the 3-D view, layout shapes for the top view;
+  // the moving ones are moved to each frame's time.
+  const OBS = uavformObstacles.parse(D.obstacles);
+  const MESHES = uavformObstacles.meshes(OBS, C);
+  const TOP = uavformObstacles.topShapes(OBS, C);
 
   // The moving traces. Top view (SVG): per colour group and trail band, then desired
   // positions, UAVs, leader. 3-D view (WebGL, where every trace costs a draw pass): one line
@@ -151,12 +125,7 @@
     xaxis: { title: { text: "x (m)" }, range: range(0), zeroline: false },
     yaxis: { title: { text: "y (m)" }, range: range(1), scaleanchor: "x", scaleratio: 1,
       zeroline: false },
-    shapes: D.obstacles.center.map((c, o) => {
-      const r = D.obstacles.radius[o];
-      return { type: "circle", xref: "x", yref: "y", x0: c[0] - r, x1: c[0] + r, y0: c[1] - r,
-        y1: c[1] + r, fillcolor: C.obstacle_face, opacity: 0.6,
-        line: { color: C.obstacle_edge, width: 1 }, layer: "below" };
-    }),
+    shapes: TOP.shapes,
   };
   const config = { displaylogo: false, responsive: true, scrollZoom: true };
 
@@ -272,6 +241,14 @@
     const update = trailArrays(f, v.is3d);
     const idx = update.x.map((_, n) => v.first + n);
     const win = $("follow").checked ? windowAt(f, v.is3d) : {};
+    if (v.is3d) { // the moving obstacles' meshes, at this frame's time
+      MESHES.forEach((m, n) => {
+        if (!m.moving) return;
+        const [x, y, z] = uavformObstacles.meshAt(m, T[f]);
+        update.x.push(x); update.y.push(y); update.z.push(z); update["line.color"].push(undefined);
+        idx.push(n);
+      });
+    } else if (TOP.moving) Object.assign(win, TOP.at(T[f]));
     return Plotly.update(v.el, update, win, idx);
   };
   const flush = (v) => {
@@ -325,7 +302,7 @@
       : `${metres(sep)} (run ${metres(D.min_separation)})`;
     const cl = D.clearance[f];
     const clear = $("clearance");
-    clear.textContent = D.obstacles.radius.length === 0 ? "no obstacles"
+    clear.textContent = OBS.length === 0 ? "no obstacles"
       : `${metres(cl)} (run ${metres(D.min_clearance)})`;
     clear.style.color = cl !== null && cl <= 0 ? "#c1121f" : "";
   };
@@ -426,7 +403,14 @@
     y1: 6, y2: 6, stroke: small ? "#555" : SWARM_TRAIL, "stroke-width": 2.5, opacity: op })),
   `trail, last ${D.limits.trail} s (fading)`);
   item((_, add) => add("circle", { cx: 9, cy: 6, r: 5, fill: C.obstacle_face,
-    stroke: C.obstacle_edge }), "obstacle (sphere, to scale)");
+    stroke: C.obstacle_edge }), "obstacle (to scale)");
+  if (OBS.some((o) => o.moving)) {
+    item((_, add) => {
+      add("circle", { cx: 5, cy: 6, r: 4, fill: C.obstacle_face, stroke: C.obstacle_edge });
+      add("path", { d: "M10 6 L17 6 M14 3 L17 6 L14 9", stroke: C.obstacle_edge, fill: "none",
+        "stroke-width": 1.5 });
+    }, "moving obstacle (where it is at the time shown)");
+  }
   item((_, add) => add("rect", { x: 1, y: 2, width: 16, height: 8, rx: 3, fill: C.v_shape }),
     "V-shape mode");
   item((_, add) => add("rect", { x: 1, y: 2, width: 16, height: 8, rx: 3, fill: C.single_file }),
@@ -452,7 +436,7 @@
 
   // -- first draw ----------------------------------------------------------------------------
   const build = (v) => {
-    const traces = v.is3d && D.obstacles.radius.length ? [sphereMesh()] : [];
+    const traces = v.is3d ? MESHES.map((m) => structuredClone(m.trace)) : [];
     v.first = traces.length;
     const layout = structuredClone(v.is3d ? layout3d : layoutTop);
     if ($("follow").checked) {
