@@ -96,21 +96,24 @@ def outline_pieces(
 ) -> list[Array]:
     """The boundary of the union of the parts' footprints (grown by ``grow`` m, moved by
     ``shift`` m), as polylines ``(P_k, 2)`` m: the stretches of each footprint's polygon not
-    inside another part. Where a stretch enters another footprint it is cut at the crossing,
-    found by bisection to 1e-9 of the edge. One part gives its closed polygon (the first
-    vertex repeated at the end)."""
+    inside another part (nor on an earlier part's boundary, so a shared arc is drawn once).
+    Where a stretch enters another footprint it is cut at the crossing, found by bisection to
+    1e-9 of the edge. One part gives its closed polygon (the first vertex repeated at the end)."""
     out: list[Array] = []
     for k, part in enumerate(parts):
         poly = footprint(part, grow, shift, arc)
-        others = [p for n, p in enumerate(parts) if n != k]
-        if not others:
+        if len(parts) == 1:
             out.append(np.vstack([poly, poly[:1]]))
             continue
 
-        def inside(pts: Array, others: list[Part] = others) -> NDArray[np.bool_]:
-            d = np.min([horizontal_distance(pts, p, grow, shift) for p in others], axis=0)
+        def inside(pts: Array, k: int = k) -> NDArray[np.bool_]:
             tol = 1e-9 * max(1.0, float(np.abs(pts).max()))
-            return np.asarray(d < -tol)
+            hidden = np.zeros(len(pts), dtype=bool)
+            for n, other in enumerate(parts):
+                if n != k:  # on an earlier part's boundary too: a shared arc is drawn once
+                    d = horizontal_distance(pts, other, grow, shift)
+                    hidden |= d < (tol if n < k else -tol)
+            return hidden
 
         out.extend(_outside_runs(poly, inside))
     return out

@@ -53,14 +53,14 @@ const uavformObstacles = (() => {
   };
 
   // The boundary of the union of an obstacle's footprints: the stretches of each polygon not
-  // inside another part, cut where they cross into one (by bisection).
+  // inside another part, cut where they cross into one (by bisection). As outlines.py.
   const outlinePieces = (o, arc) => {
     const pieces = [];
     o.parts.forEach((p, k) => {
       const poly = footprint(p, arc);
-      const others = o.parts.filter((_, n) => n !== k);
-      const hidden = ([x, y]) => others.some(
-        (q) => flatDistance(q, x, y) < -1e-9 * Math.max(1, Math.abs(x), Math.abs(y)));
+      // inside another part, or on an earlier one's boundary: a shared arc is drawn once
+      const hidden = ([x, y]) => o.parts.some((q, n) => n !== k && flatDistance(q, x, y)
+        < (n < k ? 1 : -1) * 1e-9 * Math.max(1, Math.abs(x), Math.abs(y)));
       const h = poly.map(hidden);
       if (h.every(Boolean)) return;
       if (!h.some(Boolean)) {
