@@ -119,8 +119,42 @@ def test_data_holds_the_decimated_run(paper_run) -> None:  # type: ignore[no-unt
     assert data["mode_windows"] == mode_windows(run.t, run.mode)
     assert len(data["mode_windows"]) >= 1
     assert data["min_separation"] == pytest.approx(run.metrics()["min_separation"])
-    assert len(data["obstacles"]["radius"]) == len(run.scenario.obstacles)
+    obstacles = data["obstacles"]
+    assert [o["shape"] for o in obstacles] == ["sphere"] * len(run.scenario.obstacles)
+    for o, ob in zip(obstacles, run.scenario.obstacles, strict=True):
+        (part,) = o["parts"]  # [kind, c_x, c_y, c_z, r, a, w, h, u_x, u_y]
+        assert part[:5] == pytest.approx([0, *ob.center, ob.radius], abs=1e-4)
+        assert "velocity" not in o
     json.dumps(data, allow_nan=False)  # plain JSON: no NaN or inf anywhere
+
+
+def test_data_carries_every_shape_and_the_clearance_of_moving_obstacles() -> None:
+    world = Path(__file__).parents[1] / "data" / "every-shape.toml"
+    sc = load_scenario(world, {"simulation.duration": 6.0})
+    run = simulate(sc)
+    data = replay_data(run)
+    obstacles = data["obstacles"]
+    assert [o["shape"] for o in obstacles] == ["sphere", "cylinder", "box", "wall", "cylinder"]
+    assert [o.get("velocity") for o in obstacles] == [None, None, None, None, [0.0, -15.0, 0.0]]
+    assert obstacles[1]["parts"] == [[1, 190.0, -35.0, 15.0, 5.0, 0.0, 0.0, 15.0, 1.0, 0.0]]
+    c, s30 = round(np.cos(np.radians(30.0)), 6), round(np.sin(np.radians(30.0)), 6)
+    assert obstacles[2]["parts"] == [[1, 230.0, 38.0, 15.0, 0.0, 10.0, 5.0, 15.0, c, s30]]
+    # the wall: one capsule per segment, its midpoint, half its length, half the thickness
+    (k0, *first), (k1, *second) = obstacles[3]["parts"]
+    half = np.hypot(25.0, 5.0) / 2
+    u = [round(25.0 / (2 * half), 6), round(5.0 / (2 * half), 6)]
+    assert (k0, k1) == (1, 1)
+    assert first == pytest.approx([272.5, -27.5, 20.0, 1.5, half, 0.0, 20.0, *u], abs=1e-4)
+    assert second[:3] == pytest.approx([292.5, -35.0, 20.0])
+    # clearance at each frame's own time: alone, the crossing cylinder (r 4 m, z 0–40 m) is
+    # hypot(x − 260, y − (80 − 15 t)) − 4 m away from a UAV at 0 < z < 40 m
+    alone = simulate(sc.model_copy(update={"obstacles": [sc.obstacles[4]]}))
+    frames = frame_indices(alone.t, alone.count, ReplayLimits())
+    p, t = alone.position[frames], alone.t[frames]
+    assert ((p[..., 2] > 0.0) & (p[..., 2] < 40.0)).all()
+    side = np.hypot(p[..., 0] - 260.0, p[..., 1] - (80.0 - 15.0 * t[:, None])) - 4.0
+    assert replay_data(alone)["clearance"] == pytest.approx(side.min(axis=1), abs=1e-3)
+    json.dumps(data, allow_nan=False)
 
 
 def test_a_run_without_samples_cannot_be_replayed() -> None:

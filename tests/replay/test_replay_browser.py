@@ -8,8 +8,10 @@ into ``$UAVFORM_SCREENSHOTS`` when that is set, for a person to look at.
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
+import re
 import shutil
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -286,4 +288,86 @@ def test_a_1000_uav_swarm_stays_usable(open_page: Any, tmp_path: Path) -> None:
     points = p.page.eval_on_selector_all("#view-top .scatterlayer path.point", "els => els.length")
     assert points == 1000 + 1000 + 1
     p.screenshot("swarm-1000")
+    p.assert_clean()
+
+
+WORLD = Path(__file__).parents[1] / "data" / "every-shape.toml"
+_LAYOUT = """() => document.getElementById('view-top').layout.shapes.map((s) => ({
+  type: s.type, name: s.name, path: s.path || null, x0: s.x0, x1: s.x1, y0: s.y0, y1: s.y1 }))"""
+_MOVING_MESH = """() => { const d = document.getElementById('view-3d').data
+  .find((t) => t.name === 'moving obstacles'); return [Math.min(...d.y), Math.max(...d.y)]; }"""
+
+
+@pytest.fixture(scope="module")
+def every_shape(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Any]:
+    """The replay of tests/data/every-shape.toml (a sphere, a cylinder, a yawed box, a bent
+    wall and a cylinder crossing the route at 15 m/s)."""
+    sc = load_scenario(WORLD)
+    html = write_replay(simulate(sc), tmp_path_factory.mktemp("shapes") / "replay.html")
+    return html, sc
+
+
+def _vertices(path: str) -> np.ndarray:
+    return np.array(
+        [[float(v) for v in xy.split(",")] for xy in re.findall(r"[ML]([^MLZ]+)", path)]
+    )
+
+
+def test_a_world_of_every_shape_is_drawn_and_the_crossing_one_moves(
+    open_page: Any, every_shape: tuple[Path, Any]
+) -> None:
+    from uavform.figures.outlines import outline_pieces
+
+    html, sc = every_shape
+    p = open_page(html)
+    shapes = p.page.evaluate(_LAYOUT)
+    # one layout shape per obstacle, and the wall's outline as a second one
+    assert [s["type"] for s in shapes] == ["circle", "circle", "path", "path", "path", "circle"]
+    assert p.page.eval_on_selector_all("#view-top .shapelayer path", "els => els.length") == 6
+    sphere, cylinder = shapes[0], shapes[1]
+    assert (sphere["x0"], sphere["x1"], sphere["y0"], sphere["y1"]) == (152, 168, 32, 48)
+    assert (cylinder["x0"], cylinder["x1"], cylinder["y0"], cylinder["y1"]) == (185, 195, -40, -30)
+    psi = np.radians(30.0)  # the box: centre (230, 38), 20 × 10 m, yaw 30°, corners by hand
+    corners = [(230 + x * np.cos(psi) - y * np.sin(psi), 38 + x * np.sin(psi) + y * np.cos(psi))
+               for x, y in ((10, 5), (-10, 5), (-10, -5), (10, -5))]  # fmt: skip
+    assert _vertices(shapes[2]["path"]) == pytest.approx(np.array(corners), abs=2e-3)
+    # the wall's outline: on the union's boundary (1.5 m from the polyline, by hand) and as
+    # long as the figures' (outlines.py)
+    pieces = [_vertices("M" + part) for part in shapes[4]["path"].split("M")[1:]]
+    drawn = np.vstack(pieces)
+    corners = np.array([(260.0, -30.0), (285.0, -25.0), (300.0, -45.0)])
+    dist = np.full(len(drawn), np.inf)
+    for a, b in itertools.pairwise(corners):
+        s = np.clip(((drawn - a) @ (b - a)) / ((b - a) @ (b - a)), 0.0, 1.0)
+        dist = np.minimum(dist, np.linalg.norm(drawn - (a + s[:, None] * (b - a)), axis=1))
+    assert dist == pytest.approx(np.full(len(drawn), 1.5), abs=2e-3)
+    length = sum(np.linalg.norm(np.diff(q, axis=0), axis=1).sum() for q in pieces)
+    figure = sum(
+        np.linalg.norm(np.diff(q, axis=0), axis=1).sum()
+        for q in outline_pieces(sc.obstacles[3].parts())
+    )
+    assert length == pytest.approx(figure, rel=1e-3)
+    assert "obstacle (to scale)" in p.text("#legend")
+    assert "moving obstacle" in p.text("#legend")
+    t_frames = json.loads(p.page.inner_text("#replay-data"))["t"]
+    for t in (2.0, 8.0):
+        p.slide_to(t)
+        at = t_frames[p.frame()]  # the time of the frame shown, s
+        mover = p.page.evaluate(_LAYOUT)[5]
+        y_c = 80.0 - 15.0 * at  # c(t) = c(0) + v t
+        assert ((mover["x0"] + mover["x1"]) / 2, (mover["y0"] + mover["y1"]) / 2) == (
+            pytest.approx(260.0), pytest.approx(y_c, abs=1e-6))  # fmt: skip
+        assert p.page.evaluate(_MOVING_MESH) == pytest.approx([y_c - 4.0, y_c + 4.0], abs=1e-6)
+        p.screenshot(f"every-shape-{t:g}")
+    p.page.uncheck("#follow")
+    p.page.wait_for_selector("#views[data-drawing='0']", timeout=30_000)
+    still = p.page.eval_on_selector_all(
+        "#view-top .shapelayer path", "els => els.map((e) => e.getAttribute('d'))"
+    )
+    p.slide_to(2.0)
+    back = p.page.eval_on_selector_all(
+        "#view-top .shapelayer path", "els => els.map((e) => e.getAttribute('d'))"
+    )
+    assert back[:5] == still[:5] and back[5] != still[5]  # only the crossing one moved
+    p.screenshot("every-shape-whole")
     p.assert_clean()
