@@ -3,6 +3,7 @@
  * Reads the run from the JSON element #replay-data (with JSON.parse only: the
  * data is never run), draws a 3-D view and a top view with plotly.js on a fixed set of traces,
  * and moves them with Plotly.update from the play / pause / speed / time-slider controls.
+ * The obstacles' meshes and outlines come from obstacles.js (inlined before this script).
  * Text from the scenario is only ever set as textContent. Arrays: frame first, then UAV, then
  * axis, as float32 (m); times in s.
  */
