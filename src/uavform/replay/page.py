@@ -1,10 +1,11 @@
 """``replay.html``: one self-contained page that replays a run in any browser, offline.
 
 Contract: :func:`render_replay` returns the whole page as a string — plotly.js and the page's
-own script (``assets/obstacles.js`` then ``assets/replay.js``, one element) inlined, the data of :func:`~uavform.replay.data.replay_data` embedded as
-``<script type="application/json">`` (``<``, ``>``, ``&`` escaped as ``\\u003c`` …, read with
-``JSON.parse``, never run as code). A Content-Security-Policy admits only the page's own
-scripts (by SHA-256) and no request to any network. Text from the scenario file is escaped
+own script (``assets/obstacles.js`` then ``assets/replay.js``, one element) inlined, the data
+of :func:`~uavform.replay.data.replay_data` embedded as ``<script type="application/json">``
+(``<``, ``>``, ``&`` escaped as ``\\u003c`` …, read with ``JSON.parse``, never run as code).
+A Content-Security-Policy admits only the page's own scripts (by SHA-256) and no request to
+any network. Text from the scenario file is escaped
 where it enters HTML and only ever set as ``textContent`` by the script.
 """
 
