@@ -31,7 +31,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from uavform.config.scenario import Scenario, ScenarioError, dump_scenario, load_scenario
 from uavform.sweep.distributions import Distribution
-from uavform.sweep.generators import GeneratorError, ObstacleField, generate_obstacles
+from uavform.sweep.generators import (
+    GENERATORS,
+    GeneratorError,
+    ObstacleField,
+    generate_obstacles,
+)
 
 __all__ = ["MAX_RUNS", "RunSpec", "SweepFile", "SweepPlan", "load_sweep", "run_id"]
 
@@ -137,7 +142,7 @@ def _rule(err: Any) -> str:
         "greater_than_equal": "must be >= {ge}",
         "string_pattern_mismatch": "must match {pattern}",
         "union_tag_invalid": "must be one of {expected_tags}",
-        "union_tag_not_found": "is required (one of forest, corridor, gap)",
+        "union_tag_not_found": f"is required (one of {', '.join(GENERATORS)})",
         "too_short": "must not be empty",
         "too_long": "must have at most {max_length} items",
     }
