@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 
 import uavform
 from uavform import Run, Scenario
+from uavform.config.obstacles import Obstacle, SphereObstacle, start_clearance
 from uavform.engine.loop import run_batch
 from uavform.engine.recording import runs_from_recording
 from uavform.model.forces import collision_term, exact_views, obstacle_term, tracking_term
@@ -306,12 +307,20 @@ def test_builtin_runs_repeat_bit_for_bit(builtin_run: Run) -> None:
 SHOWS_A_FAILURE = frozenset({"head-on"})
 
 
+def _surface_distance(run: Run, ob: Obstacle) -> np.ndarray:
+    """Signed distance m ``(K+1, N)`` of every recorded position to ``ob``: closed form for a
+    sphere at rest, else the load-time check's on the positions carried back by ``v t``."""
+    if isinstance(ob, SphereObstacle) and ob.velocity == (0.0, 0.0, 0.0):
+        return np.linalg.norm(run.position - np.array(ob.center), axis=-1) - ob.radius
+    back = run.position - run.t[:, None, None] * np.asarray(ob.velocity)
+    return start_clearance(back.reshape(-1, 3), ob.parts()).reshape(back.shape[:2])
+
+
 def test_builtin_runs_keep_clear_of_obstacles(builtin_run: Run) -> None:
     """Every built-in keeps clear of its obstacles, except those made to show a failure, which
     do touch one (docs/comparison.md)."""
     clearance = min(
-        (np.linalg.norm(builtin_run.position - np.array(ob.center), axis=-1) - ob.radius).min()
-        for ob in builtin_run.scenario.obstacles
+        (_surface_distance(builtin_run, ob)).min() for ob in builtin_run.scenario.obstacles
     ) if builtin_run.scenario.obstacles else np.inf  # fmt: skip
     if builtin_run.scenario.name in SHOWS_A_FAILURE:
         assert clearance <= 0.0
