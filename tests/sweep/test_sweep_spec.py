@@ -71,7 +71,8 @@ BAD = {
     ),
     "generator-unknown": (
         '[obstacles]\ngenerator = "woods"',
-        ["obstacles.generator: must be one of 'forest', 'corridor', 'gap' (got 'woods')"],
+        ["obstacles.generator: must be one of 'forest', 'corridor', 'gap', 'urban', 'canyon', "
+         "'crossing' (got 'woods')"],
     ),
     "generator-missing": ("[obstacles]\ncount = [1, 2]", ["study.toml: obstacles.generator:"]),
     "region-reversed": (
@@ -85,6 +86,66 @@ BAD = {
     "count-negative": (
         '[obstacles]\ngenerator = "gap"\ncount = [-1, 2]',
         ["study.toml: obstacles.count: must be >= 0"],
+    ),
+    "height-on-sphere-forest": (
+        '[obstacles]\ngenerator = "forest"\nheight = [10.0, 20.0]',
+        ['obstacles.height: is only for shape = "cylinder" (got shape = "sphere")'],
+    ),
+    "up-on-cylinders": (
+        '[obstacles]\ngenerator = "forest"\nshape = "cylinder"\nup = [1.0, 2.0]',
+        ["obstacles.shape: up is only for spheres (got up = [1.0, 2.0])"],
+    ),
+    "radius-on-wall-gap": (
+        '[obstacles]\ngenerator = "gap"\nradius = [1.0, 2.0]\nshape = "wall"',
+        ["obstacles.shape: radius is only for spheres (got radius = [1.0, 2.0])"],
+    ),
+    "span-on-sphere-gap": (
+        '[obstacles]\ngenerator = "gap"\nspan = [10.0, 20.0]',
+        ['obstacles.span: is only for shape = "wall" (got shape = "sphere")'],
+    ),
+    "unknown-shape": (
+        '[obstacles]\ngenerator = "forest"\nshape = "box"',
+        ["obstacles.shape: "],
+    ),
+    "urban-no-blocks": (
+        '[obstacles]\ngenerator = "urban"\nblocks = [0, 2]',
+        ["obstacles.blocks: must be >= 1 (got [0, 2])"],
+    ),
+    "urban-orientation": (
+        '[obstacles]\ngenerator = "urban"\norientation = "diagonal"',
+        ["obstacles.orientation: "],
+    ),
+    "urban-street-zero": (
+        '[obstacles]\ngenerator = "urban"\nstreet = [0.0, 10.0]',
+        ["obstacles.street: must be > 0 (got [0.0, 10.0])"],
+    ),
+    "canyon-bend-too-sharp": (
+        '[obstacles]\ngenerator = "canyon"\nbend = [10.0, 120.0]',
+        ["obstacles.bend: must be within [0, 90] degrees (got [10.0, 120.0])"],
+    ),
+    "canyon-length-reversed": (
+        '[obstacles]\ngenerator = "canyon"\nlength = [300.0, 100.0]',
+        ["obstacles.length: must be [min, max] with min <= max (got [300.0, 100.0])"],
+    ),
+    "canyon-clearance-negative": (
+        '[obstacles]\ngenerator = "canyon"\nroute_clearance = -1.0',
+        ["obstacles.route_clearance: must be >= 0"],
+    ),
+    "crossing-speed-zero": (
+        '[obstacles]\ngenerator = "crossing"\nspeed = [0.0, 5.0]',
+        ["obstacles.speed: must be > 0 (got [0.0, 5.0])"],
+    ),
+    "crossing-before-start": (
+        '[obstacles]\ngenerator = "crossing"\ndistance = [50.0, 100.0]',
+        ["obstacles.ahead: max must be < distance min (50), or an obstacle would have crossed"],
+    ),
+    "crossing-height-on-sphere": (
+        '[obstacles]\ngenerator = "crossing"\nheight = [10.0, 20.0]',
+        ['obstacles.height: is only for shape = "cylinder"'],
+    ),
+    "crossing-up-on-cylinder": (
+        '[obstacles]\ngenerator = "crossing"\nshape = "cylinder"\nup = [0.0, 5.0]',
+        ["obstacles.up: up is only for spheres (got up = [0.0, 5.0])"],
     ),
     "key-twice": (
         '[grid]\n"control.kp" = [4.0]\n[random]\n"control.kp" = { uniform = [4.0, 5.0] }',

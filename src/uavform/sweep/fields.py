@@ -265,7 +265,9 @@ class Crossing(_Common):
     )
     speed: PositiveRange = Field((5.0, 15.0), description="speed across the route, m/s")
     distance: Range = Field((150.0, 300.0), description="crossing point ahead of the start, m")
-    ahead: Range = Field((20.0, 60.0), description="leader's distance before it then, m")
+    ahead: Range = Field(
+        (20.0, 60.0), validate_default=True, description="leader's distance before it then, m"
+    )
     side: Literal["left", "right", "both"] = Field("both", description="side it comes from")
 
     @field_validator("up")
