@@ -286,7 +286,7 @@ def test_canyon_keeps_its_width_and_the_route_inside(heading: tuple[float, float
 
 def test_a_canyon_that_cannot_hold_the_route_is_refused() -> None:
     field = Canyon(generator="canyon", width=(10.0, 10.0), route_clearance=6.0)
-    with pytest.raises(GeneratorError, match="with the route inside it"):
+    with pytest.raises(GeneratorError, match="with the leader's route inside it"):
         generate_obstacles(field, _scenario((1.0, 0.0, 0.0)), np.random.default_rng(0))
 
 

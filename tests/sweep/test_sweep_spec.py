@@ -71,8 +71,10 @@ BAD = {
     ),
     "generator-unknown": (
         '[obstacles]\ngenerator = "woods"',
-        ["obstacles.generator: must be one of 'forest', 'corridor', 'gap', 'urban', 'canyon', "
-         "'crossing' (got 'woods')"],
+        [
+            "obstacles.generator: must be one of 'forest', 'corridor', 'gap', 'urban', 'canyon', "
+            "'crossing' (got 'woods')"
+        ],
     ),
     "generator-missing": ("[obstacles]\ncount = [1, 2]", ["study.toml: obstacles.generator:"]),
     "region-reversed": (

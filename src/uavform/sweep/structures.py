@@ -41,11 +41,8 @@ def _integer(pair: tuple[int, int], rng: np.random.Generator) -> int:
     return int(rng.integers(pair[0], pair[1] + 1))
 
 
-def _refused(field: Gap | Urban | Canyon, why: str) -> GeneratorError:
-    return GeneratorError(
-        f"cannot place the {field.generator} clear of the UAV starts{why} in {MAX_TRIES} "
-        "tries: move it forward or lower margin"
-    )
+def _refused(field: Gap | Urban | Canyon, what: str, hint: str) -> GeneratorError:
+    return GeneratorError(f"cannot place the {field.generator} {what} in {MAX_TRIES} tries: {hint}")
 
 
 def gap_walls(field: Gap, place: Placer, rng: np.random.Generator) -> list[Obstacle]:
@@ -72,7 +69,7 @@ def gap_walls(field: Gap, place: Placer, rng: np.random.Generator) -> list[Obsta
                 )
         if all(place.clears(o) for o in out):
             return out
-    raise _refused(field, "")
+    raise _refused(field, "clear of the UAV starts", "move it forward or lower margin")
 
 
 def urban(field: Urban, place: Placer, rng: np.random.Generator) -> list[Obstacle]:
@@ -104,7 +101,7 @@ def urban(field: Urban, place: Placer, rng: np.random.Generator) -> list[Obstacl
             forward += length + street
         if all(place.clears(o) for o in out):
             return out
-    raise _refused(field, "")
+    raise _refused(field, "clear of the UAV starts", "move it forward or lower margin")
 
 
 def _centre_line(field: Canyon, rng: np.random.Generator) -> tuple[list[Point], list[float]]:
@@ -187,7 +184,11 @@ def canyon(field: Canyon, place: Placer, rng: np.random.Generator) -> list[Obsta
             out.append(WallObstacle(shape="wall", points=points, thickness=t, bottom=0.0, top=top))
         if _route_clear(field, walls, t, width) and all(place.clears(o) for o in out):
             return out
-    raise _refused(field, " with the route inside it")
+    raise _refused(
+        field,
+        "with the leader's route inside it and clear of the UAV starts",
+        "widen it, lower bend or route_clearance, or move it forward",
+    )
 
 
 def crossing(field: Crossing, place: Placer, rng: np.random.Generator) -> list[Obstacle]:
