@@ -4,7 +4,7 @@ obstacles crossing the route (docs/sweeps.md, "Obstacle fields").
 Contract: each function draws one layout of its field (:mod:`uavform.sweep.fields`) for one
 scenario from an explicit :class:`numpy.random.Generator`, in the leader frame ``(forward,
 left, up)`` of the scenario's :class:`~uavform.sweep.placing.Placer`, and returns validated
-obstacles (docs/scenario.md, "Obstacles"): walls and boxes stand on ``z = 0``. A structure is
+obstacles (docs/scenario.md, "[[obstacles]]"): walls and boxes stand on ``z = 0``. A structure is
 drawn whole, again and again, until no part of it comes closer than ``margin`` to a UAV
 start (and, for a canyon, to the leader's route than ``route_clearance``); after
 :data:`~uavform.sweep.placing.MAX_TRIES` draws it raises
