@@ -56,8 +56,10 @@ def test_example_sweep_runs_on_local_workers(name: str, tmp_path: Path) -> None:
     for run in plan.runs:
         shapes = {o.get("shape", "sphere") for o in tomllib.loads(run.toml)["obstacles"]}
         assert shapes == SHAPED[name]
-    table = _table(plan, tmp_path / "local.sqlite", LocalEngine(2))
-    assert all(row["backend"] == "numpy" for row in table.values())  # shapes run on numpy
+    _table(plan, tmp_path / "local.sqlite", LocalEngine(2))
+    for row in read_runs(tmp_path / "local.sqlite"):  # the count recorded is the count made
+        made = len(tomllib.loads(row["scenario"])["obstacles"])
+        assert row["params"]["obstacles.count"] == made > 0
 
 
 def test_canyon_sweep_on_dask_matches_local(tmp_path: Path) -> None:
