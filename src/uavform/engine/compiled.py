@@ -1,4 +1,4 @@
-"""The compiled per-sample model: the built-in controller, point mass and spheres on numba.
+"""The compiled per-sample model: the built-in controller, point mass and world on numba.
 
 Contract: :class:`CompiledModel` is a :class:`~uavform.engine.model.SampleModel` over the
 compiled kernels of :mod:`uavform.engine.numba.step`, for batches on the plain model (no
@@ -55,7 +55,7 @@ class CompiledModel:
         """Sample ``k`` from the true state ``p`` m, ``v`` m/s ``(B, N, 3)``, ``p_l`` m
         ``(B, 3)``; advances the offsets to O(k)."""
         P = self.P
-        s = kernels.sample(P, p, v, p_l, self.offsets)
+        s = kernels.sample(P, p, v, p_l, self.offsets, k=k)
         self.offsets = s.offset_leader
         return ModelSample(s, None, None, None, None, P.uav_mask, P.uav_mask)
 

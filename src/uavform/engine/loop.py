@@ -57,7 +57,7 @@ def _compiled(name: str, params: BatchParams, custom: bool) -> bool:
     model, and numba asked for (``numba``) or installed (``auto``)."""
     if name not in ("auto", *BACKENDS):
         raise ValueError(f"`backend` must be one of auto, {', '.join(BACKENDS)} (got {name!r})")
-    if name == "numpy" or custom or not params.plain or not params.obstacles.static_spheres:
+    if name == "numpy" or custom or not params.plain:
         # the compiled kernels are the built-in model only: anything else runs on the
         # reference path, whichever backend was asked for
         return False
@@ -131,7 +131,7 @@ def make_stepper(
 ) -> Stepper:
     """A :class:`Stepper` over ``scenarios``, to be stepped from outside: ``controller``
     (``None``: the built-in one the scenarios describe), ``vehicle`` (``None``: the point
-    mass) and ``world`` (``None``: the scenarios' spheres) as in :func:`simulate_batch`;
+    mass) and ``world`` (``None``: the scenarios' obstacles) as in :func:`simulate_batch`;
     ``every``/``record`` choose the recorded samples; ``measure`` false skips the measures
     (faster when only the state matters)."""
     if not scenarios:
@@ -235,7 +235,7 @@ def simulate_batch(
     ``controller``: a :class:`~uavform.Controller` for the whole batch (``None``: the paper's,
     with the options of each scenario's ``[controller]`` section); ``vehicle``: a
     :class:`~uavform.Vehicle` (``None``: the point mass of eq. 14); ``world``: a
-    :class:`~uavform.World` answering for the ``B`` scenarios (``None``: the spheres of their
+    :class:`~uavform.World` answering for the ``B`` scenarios (``None``: the obstacles of their
     ``[[obstacles]]``; figures and the replay still draw those). ``record_every`` keeps
     every m-th sample (and the last); ``metrics_only`` keeps none — the measures
     (``Run.metrics()``) still come from every sample. ``backend``: ``"numpy"`` (reference),

@@ -1,7 +1,7 @@
 """One sample of the plain model, as a pure function of the state: the per-sample reference.
 
 Contract: :func:`sample` computes steps 1–4 of docs/model.md ("The sample step") for the built-in
-controller, point mass and spheres from the state — positions, velocities, leader position
+controller, point mass and world from the state — positions, velocities, leader position
 and the previous offsets O(k−1) — and :func:`advance` applies step 5. They compose
 :class:`~uavform.controllers.PaperController` and :class:`~uavform.vehicles.PointMass`
 (no second copy of the model); a compiled backend must give the same numbers.
@@ -24,8 +24,9 @@ __all__ = ["Sample", "advance", "sample"]
 Array = NDArray[np.float64]
 
 
-def sample(P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array) -> Sample:
-    """Steps 1–4 at one sample of the plain model with ``O(k−1) = o_prev``.
+def sample(P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array, k: int = 0) -> Sample:
+    """Steps 1–4 at sample ``k`` (time ``k Δt``: where moving obstacles are) of the plain
+    model with ``O(k−1) = o_prev``.
 
     ``p`` m, ``v`` m/s: ``(B, N, 3)``; ``p_l`` m ``(B, 3)``; ``o_prev`` m, leader frame,
     ``(B, N, 3)``. Returns the :class:`Sample`.
@@ -36,7 +37,7 @@ def sample(P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array) -> Sam
     model = ReferenceModel(P, builtin_world(P), controller, PointMass(), 0)
     model.reset(())
     controller.offsets = o_prev
-    return model.sample(0, p, v, p_l).sample
+    return model.sample(k, p, v, p_l).sample
 
 
 def advance(

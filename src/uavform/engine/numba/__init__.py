@@ -21,6 +21,7 @@ from pathlib import Path
 #: The modules whose jitted functions call one another across files.
 KERNEL_MODULES = (
     "terms",
+    "obstacles",
     "neighbours",
     "obstacle_tree",
     "records",

@@ -31,6 +31,12 @@ from uavform.engine.numba.neighbours import (
     grid_min_pass,
 )
 from uavform.engine.numba.obstacle_tree import STACK, Tree, tree_obstacles
+from uavform.engine.numba.obstacles import (
+    Obstacles,
+    obstacle_sides,
+    obstacles_all_pairs,
+    place,
+)
 from uavform.engine.numba.records import TASK_UAVS, Model, State, Work
 from uavform.engine.numba.terms import (
     Local,
@@ -38,7 +44,6 @@ from uavform.engine.numba.terms import (
     dot3,
     jit,
     min_sep_all_pairs,
-    obstacles_all_pairs,
 )
 
 __all__ = [
@@ -49,6 +54,7 @@ __all__ = [
     "member_grid",
     "min_separation",
     "nan_flags",
+    "obstacles",
     "references",
     "scratch",
     "uav_command",
@@ -81,28 +87,26 @@ def scratch() -> Scratch:
 
 
 @jit(inline=True)
+def obstacles(md: Model, wk: Work) -> Obstacles:
+    """The batch's obstacle parts at this sample (centres ``wk.at``)."""
+    return Obstacles(md.kind, wk.at, md.radius, md.half, md.axis, md.mask)
+
+
+@jit(inline=True)
 def references(b: int, md: Model, st: State, wk: Work) -> None:
-    """Steps 1–3 of docs/model.md up to the leader speed for member ``b``: writes ``wk.chi``,
-    ``wk.o_leader`` (O(k), leader frame, m), ``wk.offset`` (world frame, m), ``wk.e_c`` (m)."""
-    frame, p, p_l, o_prev = md.frame, st.p, st.p_l, st.o_prev
-    centers, radii, uav_mask = md.centers, md.radii, md.uav_mask
+    """Steps 1–3 of docs/model.md up to the leader speed for member ``b`` at time ``wk.t[b]``:
+    places its moving obstacles (``wk.at``) and writes ``wk.chi``, ``wk.o_leader`` (O(k),
+    leader frame, m), ``wk.offset`` (world frame, m), ``wk.e_c`` (m)."""
+    frame, p, p_l, o_prev, uav_mask = md.frame, st.p, st.p_l, st.o_prev, md.uav_mask
     v_shape, single_file, o_leader, o_world = md.v_shape, md.single_file, wk.o_leader, wk.offset
     mb = md.member[b]
+    if mb.moving:
+        place(b, wk.t[b], md.center, md.velocity, wk.at)
     f0, f1, f2 = frame[b, 0, 0], frame[b, 0, 1], frame[b, 0, 2]
     r0, r1, r2 = frame[b, 1, 0], frame[b, 1, 1], frame[b, 1, 2]
     u0, u1, u2 = frame[b, 2, 0], frame[b, 2, 1], frame[b, 2, 2]
     x0, x1, x2 = p_l[b, 0], p_l[b, 1], p_l[b, 2]
-    r_det, w_det = mb.r_det, mb.w_det
-    left = right = False
-    for j in range(radii.shape[1]):
-        c0, c1, c2 = centers[b, j, 0] - x0, centers[b, j, 1] - x1, centers[b, j, 2] - x2
-        s = dot3(c0, c1, c2, f0, f1, f2)
-        q = dot3(c0, c1, c2, r0, r1, r2)
-        h = dot3(c0, c1, c2, u0, u1, u2)
-        rho = radii[b, j]
-        if s > 0.0 and s <= r_det and abs(q) - rho <= w_det and abs(h) < rho:
-            left = left or q > 0.0
-            right = right or q < 0.0
+    left, right = obstacle_sides(b, x0, x1, x2, obstacles(md, wk), frame, mb.r_det, mb.w_det)
     flag = left and right
     wk.chi[b] = flag
     lam = mb.smoothing
@@ -191,9 +195,7 @@ def uav_command(
     p: Array,
     v: Array,
     o: Array,
-    centers: Array,
-    radii: Array,
-    mask: Mask,
+    ob: Obstacles,
     uav_mask: Mask,
     grid: Grid | None,
     tree: Tree | None,
@@ -205,10 +207,10 @@ def uav_command(
     components), the clearance ``min_j d_ij`` (m), the smallest squared distance (m²) to
     another real UAV that the search saw (every other one without a grid) and how many real
     UAVs are closer than ``d_col``. ``mb``: the member's row of ``Model.member``; the arrays
-    are the batch's (``State.p``, ``State.v``, ``Work.offset``, ``Model.centers``, …), taken
-    out of their records by the caller once per task, not per UAV (each take costs numba a
-    reference-count call); ``slots``: the member's real UAVs; ``nan_any``: some slot of the
-    member is ``NaN``.
+    are the batch's (``State.p``, ``State.v``, ``Work.offset``), taken out of their records by
+    the caller once per task, not per UAV (each take costs numba a reference-count call);
+    ``ob`` the batch's obstacles at this sample (:func:`obstacles`); ``slots``: the member's
+    real UAVs; ``nan_any``: some slot of the member is ``NaN``.
 
     The searches are parameters: ``grid`` the member's grid of this sample, or ``None`` for
     all pairs; ``tree`` the batch's obstacle trees, or ``None`` for all obstacles. numba
@@ -223,27 +225,16 @@ def uav_command(
     t0 = c.kp * ((c.l0 + o[b, i, 0]) - x0) + c.kv * (c.w0 - v[b, i, 0])
     t1 = c.kp * ((c.l1 + o[b, i, 1]) - x1) + c.kv * (c.w1 - v[b, i, 1])
     t2 = c.kp * ((c.l2 + o[b, i, 2]) - x2) + c.kv * (c.w2 - v[b, i, 2])
-    if radii.shape[1] == 0:
+    if ob.kind.shape[1] == 0:
         f0, f1, f2, cl = 0.0, 0.0, 0.0, np.inf
     elif x0 != x0 or x1 != x1 or x2 != x2:
         f0, f1, f2 = np.nan, np.nan, np.nan
         cl = np.nan if mb.m_real > 0 else np.inf
     elif tree is None:
-        f0, f1, f2, cl = obstacles_all_pairs(x0, x1, x2, b, centers, radii, mask, c)
+        f0, f1, f2, cl = obstacles_all_pairs(x0, x1, x2, b, ob, c)
     else:
         f0, f1, f2, cl = tree_obstacles(
-            x0,
-            x1,
-            x2,
-            b,
-            tree,
-            centers,
-            radii,
-            mb.rho_max,
-            c,
-            bufs.hits,
-            bufs.stack,
-            bufs.bound,
+            x0, x1, x2, b, tree, ob, mb.rho_max, c, bufs.hits, bufs.stack, bufs.bound
         )
     seen, close = np.inf, 0
     if nan_any:
@@ -275,11 +266,11 @@ def command_task(
     into ``wk.u`` and ``wk.clear``; the task's smallest squared distance and close count
     into ``wk.parts[b, t]``."""
     u, clear, p, v, o, mb = wk.u, wk.clear, st.p, st.v, wk.offset, md.member[b]
-    centers, radii, mask, uav_mask = md.centers, md.radii, md.mask, md.uav_mask
+    ob, uav_mask = obstacles(md, wk), md.uav_mask
     seen, close = np.inf, 0
     for i in range(t * TASK_UAVS, min(u.shape[1], (t + 1) * TASK_UAVS)):
         u0, u1, u2, cl, s, n = uav_command(
-            b, i, c, mb, p, v, o, centers, radii, mask, uav_mask, grid, tree, slots, bufs, nan_any
+            b, i, c, mb, p, v, o, ob, uav_mask, grid, tree, slots, bufs, nan_any
         )
         u[b, i, 0], u[b, i, 1], u[b, i, 2] = u0, u1, u2
         clear[b, i] = cl

@@ -229,6 +229,7 @@ def member_steps(
     bufs = scratch()
     p_l, v_l, o_prev, o_leader = st.p_l, wk.v_l, st.o_prev, wk.o_leader
     for k in range(k_lo, min(k_hi, mb.steps + 1)):
+        wk.t[b] = k * mb.dt  # as the reference forms t
         references(b, md, st, wk)
         leader_velocity(b, md, wk)
         member_commands(b, md, st, wk, grid, tree, bufs, threads)
@@ -421,7 +422,7 @@ def run_compiled(
     """
     prep = prepared(P)
     md = prep.model
-    st, wk, ms = start_state(P), make_work(P, prep.reach), _measures(P)
+    st, wk, ms = start_state(P), make_work(P, prep.reach, md), _measures(P)
     arrays: dict[str, Any] = {f: record[f] for f in Recorder._fields[1:]}
     rec = Recorder(np.ascontiguousarray(slot, dtype=np.int64), **arrays)
     threads = numba.get_num_threads() > 1

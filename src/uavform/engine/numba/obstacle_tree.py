@@ -1,24 +1,29 @@
-"""The obstacle index of the compiled backend: a bounding-volume tree over obstacle spheres.
+"""The obstacle index of the compiled backend: a bounding-volume tree over obstacles'
+bounding spheres.
 
-Contract: numba-compiled functions. Obstacles do not move, so the trees are built once per
-``BatchParams`` (:func:`obstacle_tree`, one median-split tree over the spheres' boxes per
-member). :func:`tree_obstacles` returns a UAV's obstacle term — every obstacle with
-``d_ij < d_obs``, tested with the reference's formula and summed in index order — and its
-exact clearance ``min_j d_ij`` by branch and bound: a box is never farther than the spheres
-inside it, so a node farther than ``max(d_obs, best so far)`` (plus a margin of 1e-9,
-relative) holds neither an active obstacle nor a better clearance. The query is inlined into
-its caller and reassigns no array in a loop (numba would pay reference counts there).
+Contract: numba-compiled functions. The trees are built once per ``BatchParams``
+(:func:`obstacle_tree`, one median-split tree over the boxes of the given spheres per
+member); each sphere must hold its obstacle at every sample the tree serves — the caller
+gives a moving obstacle the sphere that holds its whole sweep (see
+:func:`uavform.engine.numba.records.prepared`). :func:`tree_obstacles` returns a UAV's
+obstacle term — every obstacle with a part at ``d < d_obs``, its nearest part measured with
+the reference's formulas (:mod:`uavform.engine.numba.obstacles`) and summed in index order —
+and its exact clearance (the least part distance) by branch and bound: a box is never farther
+than the obstacles inside it, so a node farther than ``max(d_obs, best so far)`` (plus a
+margin of 1e-9, relative) holds neither an active obstacle nor a better clearance. The query
+is inlined into its caller and reassigns no array in a loop (numba would pay reference counts
+there).
 """
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from uavform.engine.numba.terms import Local, dot3, jit, nearer, obstacle_push, sq3
+from uavform.engine.numba.obstacles import Obstacles, obstacle_nearest, part_push
+from uavform.engine.numba.terms import Local, jit
 
 __all__ = ["LEAF_SIZE", "STACK", "Tree", "obstacle_tree", "tree_obstacles"]
 
@@ -148,18 +153,19 @@ def _tree_gather(
     x2: float,
     b: int,
     tree: Tree,
-    centers: Array,
-    radii: Array,
+    ob: Obstacles,
     rho_max: float,
     d_obs: float,
     buf: Index,
     stack: Index,
     bound: Array,
 ) -> tuple[int, float]:
-    """Obstacles with ``d_ij < d_obs`` into ``buf`` while it has room; returns their count and
+    """The obstacles with a part closer than ``d_obs`` into ``buf`` while it has room, each
+    as ``j S + k`` (``k`` its nearest part, ``S`` the part slots); returns their count and
     the clearance (m). ``stack``, ``bound`` are scratch of at least the tree's depth + 2."""
     node_off, lo, hi, child = tree.node_off, tree.lo, tree.hi, tree.child
     start, count, items = tree.start, tree.counts, tree.items
+    parts = ob.kind.shape[2]
     margin = TREE_MARGIN * (1.0 + d_obs + 2.0 * (abs(x0) + abs(x1) + abs(x2) + rho_max))
     stack[0], bound[0] = node_off[b], 0.0
     sp = 1
@@ -175,14 +181,10 @@ def _tree_gather(
         if left < 0:
             for q in range(start[node], start[node] + count[node]):
                 j = items[q]
-                d0, d1, d2 = x0 - centers[b, j, 0], x1 - centers[b, j, 1], x2 - centers[b, j, 2]
-                rho = radii[b, j]
-                clear = nearer(clear, sq3(d0, d1, d2), rho)
-                s = dot3(d0, d1, d2, d0, d1, d2)
-                close = s <= (d_obs + rho) * (d_obs + rho) * (1.0 + 1e-12)  # else surely not
-                if close and math.sqrt(s) - rho < d_obs:
+                best, k, clear = obstacle_nearest(x0, x1, x2, b, j, ob, d_obs, clear)
+                if best < d_obs:
                     if cnt < buf.size:
-                        buf[cnt] = j
+                        buf[cnt] = j * parts + k
                     cnt += 1
             continue
         bl = _box_distance2(x0, x1, x2, lo, hi, left)
@@ -196,24 +198,15 @@ def _tree_gather(
 
 @jit()
 def _tree_sum(
-    x0: float,
-    x1: float,
-    x2: float,
-    b: int,
-    centers: Array,
-    radii: Array,
-    buf: Index,
-    cnt: int,
-    c: Local,
+    x0: float, x1: float, x2: float, b: int, ob: Obstacles, buf: Index, cnt: int, c: Local
 ) -> Vec:
     """The obstacle term from the ``cnt`` gathered obstacles, summed in index order."""
     _sort_prefix(buf, cnt)
+    parts = ob.kind.shape[2]
     f0 = f1 = f2 = 0.0
     for t in range(cnt):
-        j = buf[t]
-        d0, d1, d2 = x0 - centers[b, j, 0], x1 - centers[b, j, 1], x2 - centers[b, j, 2]
-        dist = math.sqrt(dot3(d0, d1, d2, d0, d1, d2))
-        g0, g1, g2 = obstacle_push(d0, d1, d2, dist, radii[b, j], c)
+        j, k = buf[t] // parts, buf[t] % parts
+        g0, g1, g2 = part_push(x0, x1, x2, b, j, k, ob, c)
         f0 += g0
         f1 += g1
         f2 += g2
@@ -227,8 +220,7 @@ def tree_obstacles(
     x2: float,
     b: int,
     tree: Tree,
-    centers: Array,
-    radii: Array,
+    ob: Obstacles,
     rho_max: float,
     c: Local,
     buf: Index,
@@ -236,24 +228,20 @@ def tree_obstacles(
     bound: Array,
 ) -> tuple[float, float, float, float]:
     """Obstacle term (m/s²) and clearance (m) of a UAV at finite ``x`` from member ``b``'s tree
-    (which must hold at least one obstacle); ``centers`` ``(B, M, 3)`` m and ``radii``
-    ``(B, M)`` m are the batch's, indexed in place; gains and ``d_r`` in ``c``. ``buf``, ``stack``,
-    ``bound`` are scratch.
+    (which must hold at least one obstacle); ``ob`` the batch's obstacles at this sample,
+    indexed in place, ``rho_max`` m the largest radius of a bounding sphere the tree holds;
+    gains and ``d_r`` in ``c``. ``buf``, ``stack``, ``bound`` are scratch.
 
     The search visits every node whose box lies within ``max(d_obs, best clearance so far)``
-    (plus a margin), nearer child first: all obstacles with ``d_ij < d_obs`` and the one of
-    least clearance are met; the active ones are summed in index order.
+    (plus a margin), nearer child first: all obstacles with a part within ``d_obs`` and the
+    part of least clearance are met; the active ones are summed in index order.
     """
     d_obs = c.d_obs
-    cnt, clear = _tree_gather(
-        x0, x1, x2, b, tree, centers, radii, rho_max, d_obs, buf, stack, bound
-    )
+    cnt, clear = _tree_gather(x0, x1, x2, b, tree, ob, rho_max, d_obs, buf, stack, bound)
     if cnt > buf.size:
         big = np.empty(cnt, dtype=np.int64)
-        cnt, clear = _tree_gather(
-            x0, x1, x2, b, tree, centers, radii, rho_max, d_obs, big, stack, bound
-        )
-        f0, f1, f2 = _tree_sum(x0, x1, x2, b, centers, radii, big, cnt, c)
+        cnt, clear = _tree_gather(x0, x1, x2, b, tree, ob, rho_max, d_obs, big, stack, bound)
+        f0, f1, f2 = _tree_sum(x0, x1, x2, b, ob, big, cnt, c)
     else:
-        f0, f1, f2 = _tree_sum(x0, x1, x2, b, centers, radii, buf, cnt, c)
+        f0, f1, f2 = _tree_sum(x0, x1, x2, b, ob, buf, cnt, c)
     return f0, f1, f2, clear

@@ -45,6 +45,7 @@ __all__ = [
     "make_work",
     "prepared",
     "start_state",
+    "swept_bounds",
 ]
 
 Array = NDArray[np.float64]
@@ -88,7 +89,7 @@ MEMBER = np.dtype(
         )
     ]
     + [(name, np.int64) for name in ("steps", "need", "n_real", "m_real")]
-    + [("use_grid", np.bool_), ("use_tree", np.bool_)],
+    + [("use_grid", np.bool_), ("use_tree", np.bool_), ("moving", np.bool_)],
     align=True,
 )
 #: The measures' totals of one member, named as :attr:`MetricsAccumulator.TOTALS`.
@@ -118,8 +119,12 @@ class Model(NamedTuple):
     v_shape: Array  # (B, N, 3) O_V
     single_file: Array  # (B, N, 3) O_L
     uav_mask: Mask  # (B, N) real UAVs
-    centers: Array  # (B, M, 3)
-    radii: Array  # (B, M)
+    kind: Index  # (B, M, S) obstacle parts (see ObstacleParams): SPHERE, PRISM, −1 padding
+    center: Array  # (B, M, S, 3) m, part centres at t = 0
+    radius: Array  # (B, M, S) m
+    half: Array  # (B, M, S, 3) m, (a, w, h)
+    axis: Array  # (B, M, S, 2) (cos ψ, sin ψ)
+    velocity: Array  # (B, M, 3) m/s
     mask: Mask  # (B, M) real obstacles
     slots: Index  # real UAV slots of every member, member b at slots_off[b] …
     slots_off: Index  # (B+1,)
@@ -138,6 +143,8 @@ class State(NamedTuple):
 class Work(NamedTuple):
     """What a sample computes (docs/model.md steps 1–4), written in place."""
 
+    t: Array  # (B,) s, the sample's time k Δt
+    at: Array  # (B, M, S, 3) m, the part centres at t
     chi: Mask  # (B,) χ(k)
     o_leader: Array  # (B, N, 3) m, O(k) in the leader frame
     offset: Array  # (B, N, 3) m, O(k) in the world
@@ -203,7 +210,7 @@ def prepared(P: BatchParams, search: Search = "auto") -> Prepared:
     hit = _PREPARED.get(key)
     if hit is not None and hit[0]() is P:
         return hit[1]
-    n_real, m_real = P.uav_mask.sum(axis=1), P.mask.sum(axis=1)
+    n_real, m_real = P.uav_mask.sum(axis=1), P.obstacles.mask.sum(axis=1)
     if search == "auto":
         use_grid, use_tree = n_real > ALL_PAIRS_UAVS, m_real > ALL_PAIRS_OBSTACLES
     elif search == "index":
@@ -212,20 +219,44 @@ def prepared(P: BatchParams, search: Search = "auto") -> Prepared:
         use_grid = use_tree = np.zeros(P.batch, dtype=np.bool_)
     else:
         raise ValueError(f"`search` must be auto, all-pairs or index (got {search!r})")
-    model = _make_model(P, use_grid, use_tree)
+    centers, radii = swept_bounds(P)
+    model = _make_model(P, use_grid, use_tree, radii)
     tree_mask = model.mask & use_tree[:, None]
-    tree = obstacle_tree(model.centers, model.radii, tree_mask) if tree_mask.any() else None
+    tree = obstacle_tree(centers, radii, tree_mask) if tree_mask.any() else None
     prep = Prepared(model, tree, _f64(P.d_col).copy())
     _PREPARED[key] = (weakref.ref(P), prep)
     weakref.finalize(P, _PREPARED.pop, key, None)
     return prep
 
 
-def _make_model(P: BatchParams, use_grid: Mask, use_tree: Mask) -> Model:
+def swept_bounds(P: BatchParams) -> tuple[Array, Array]:
+    """Spheres that hold each obstacle at every sample ``k = 0 … K`` of ``P`` (for the
+    obstacle tree): centres m ``(B, M, 3)`` and radii m ``(B, M)``.
+
+    An obstacle at rest keeps its bounding sphere at ``t = 0``
+    (:meth:`~uavform.config.obstacle_batch.ObstacleParams.bounds`; a sphere's own). One moving
+    at ``v`` sweeps it along the segment from ``c`` to ``c + v T`` (``T = K Δt``): the sphere
+    about the segment's midpoint with the radius grown by ``‖v‖ T / 2`` holds it throughout.
+    """
+    ob = P.obstacles
+    centers, radii = ob.bounds()
+    moving = np.any(ob.velocity != 0.0, axis=2) & ob.mask
+    if not moving.any():
+        return _f64(centers), _f64(radii)
+    half_time = (P.steps * P.dt / 2.0)[:, None]
+    sweep = np.linalg.norm(ob.velocity, axis=2) * half_time
+    mid = centers + ob.velocity * half_time[..., None]
+    return (
+        _f64(np.where(moving[..., None], mid, centers)),
+        _f64(np.where(moving, radii + sweep, radii)),
+    )
+
+
+def _make_model(P: BatchParams, use_grid: Mask, use_tree: Mask, bound: Array) -> Model:
     """``P`` packed for the kernels; ``use_grid``, ``use_tree`` ``(B,)`` pick each member's
-    neighbour searches (the tree is built for the members that use it)."""
-    mask = np.ascontiguousarray(P.mask, dtype=np.bool_)
-    radii, centers = _f64(P.radii), _f64(P.centers)
+    neighbour searches; ``bound`` ``(B, M)`` m, the radii of the spheres the trees hold."""
+    ob = P.obstacles
+    mask = np.ascontiguousarray(ob.mask, dtype=np.bool_)
     m = np.zeros(P.batch, dtype=MEMBER)
     for name, col in (
         ("dt", P.dt),
@@ -251,27 +282,35 @@ def _make_model(P: BatchParams, use_grid: Mask, use_tree: Mask) -> Model:
         ("use_tree", use_tree),
     ):
         m[name] = col
-    m["rho_max"] = np.where(mask, radii, 0.0).max(axis=1, initial=0.0)
+    m["rho_max"] = np.where(mask, bound, 0.0).max(axis=1, initial=0.0)
     m["n_real"] = P.uav_mask.sum(axis=1)
     m["m_real"] = mask.sum(axis=1)
+    m["moving"] = np.any((ob.velocity != 0.0) & mask[..., None], axis=(1, 2))
     return Model(
         m,
         _f64(np.stack((P.d_f, P.d_r, P.d_u), axis=1)),
         _f64(P.v_shape),
         _f64(P.single_file),
         np.ascontiguousarray(P.uav_mask, dtype=np.bool_),
-        centers,
-        radii,
+        np.ascontiguousarray(ob.kind, dtype=np.int64),
+        _f64(ob.center),
+        _f64(ob.radius),
+        _f64(ob.half),
+        _f64(ob.axis),
+        _f64(ob.velocity),
         mask,
         np.flatnonzero(P.uav_mask.ravel()).astype(np.int64) % P.count,
         np.concatenate(([0], np.cumsum(P.uav_mask.sum(axis=1)))).astype(np.int64),
     )
 
 
-def make_work(P: BatchParams, reach: Array) -> Work:
-    """Empty per-sample outputs for ``P``, sharing the grid reach hints ``reach``."""
+def make_work(P: BatchParams, reach: Array, md: Model) -> Work:
+    """Empty per-sample outputs for ``P`` packed as ``md``, sharing the grid reach hints
+    ``reach``; time 0, the obstacles where they start."""
     B, N = P.batch, P.count
     return Work(
+        t=np.zeros(B),
+        at=md.center.copy(),
         chi=np.zeros(B, dtype=np.bool_),
         o_leader=np.empty((B, N, 3)),
         offset=np.empty((B, N, 3)),
@@ -308,10 +347,11 @@ def lend(md: Model, st: State, wk: Work) -> tuple[Model, State, Work]:
     b = borrowed
     return (
         Model(b(md.member), b(md.frame), b(md.v_shape), b(md.single_file), b(md.uav_mask),
-              b(md.centers), b(md.radii), b(md.mask), b(md.slots), b(md.slots_off)),
+              b(md.kind), b(md.center), b(md.radius), b(md.half), b(md.axis), b(md.velocity),
+              b(md.mask), b(md.slots), b(md.slots_off)),
         State(b(st.p), b(st.v), b(st.p_l), b(st.o_prev)),
-        Work(b(wk.chi), b(wk.o_leader), b(wk.offset), b(wk.e_c), b(wk.v_l), b(wk.u),
-             b(wk.clear), b(wk.min_sep), b(wk.reach), b(wk.parts)),
+        Work(b(wk.t), b(wk.at), b(wk.chi), b(wk.o_leader), b(wk.offset), b(wk.e_c),
+             b(wk.v_l), b(wk.u), b(wk.clear), b(wk.min_sep), b(wk.reach), b(wk.parts)),
     )  # fmt: skip
 
 

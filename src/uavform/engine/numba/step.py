@@ -215,20 +215,27 @@ def _plan(prep: Prepared) -> _Plan:
 
 
 def sample(
-    P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array, *, search: Search = "auto"
-) -> Sample:
-    """Steps 1–4 of docs/model.md at one sample; as :func:`uavform.engine.reference.sample`.
+    P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array, *, search: Search = "auto",
+    k: int = 0,
+) -> Sample:  # fmt: skip
+    """Steps 1–4 of docs/model.md at sample ``k`` (time ``k Δt``, where moving obstacles
+    are); as :func:`uavform.engine.reference.sample`.
 
     ``p`` m, ``v`` m/s: ``(B, N, 3)``; ``p_l`` m ``(B, 3)``; ``o_prev`` = O(k−1), m, leader
     frame, ``(B, N, 3)``. ``search`` picks the neighbour search: ``"auto"`` (all pairs up to
     :data:`ALL_PAIRS_UAVS` UAVs and :data:`ALL_PAIRS_OBSTACLES` obstacles per member, the
     grid and tree above), ``"all-pairs"`` or ``"index"`` (grid and tree whenever there is
-    something to search); every choice gives the same numbers.
+    something to search); every choice gives the same numbers. The obstacle tree holds a
+    moving obstacle over ``k = 0 … K`` only: another ``k`` raises ``ValueError`` when a
+    member searches one.
     """
     prep = prepared(P, search)
     plan, md = _plan(prep), prep.model
+    if not 0 <= k <= P.steps and bool(np.any(md.member["moving"] & md.member["use_tree"])):
+        raise ValueError(f"`k` must be within 0 … {P.steps} for moving obstacles (got {k})")
     st = State(_f64(p), _f64(v), _f64(p_l), _f64(o_prev))
-    wk = make_work(P, prep.reach)
+    wk = make_work(P, prep.reach, md)
+    wk.t[:] = k * P.dt  # as the reference forms t
     plan.references(np.arange(P.batch, dtype=np.int64), md, st, wk)
     wk.v_l[:] = leader_speed(wk.e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)[:, None] * P.d_f
     for run, (members, grid, tree) in plan.runs:

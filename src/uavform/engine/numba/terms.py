@@ -41,7 +41,6 @@ __all__ = [
     "min_sep_all_pairs",
     "nearer",
     "obstacle_push",
-    "obstacles_all_pairs",
     "pair_push",
     "repulsion",
     "sq3",
@@ -199,42 +198,6 @@ def pair_push(
         n0, n1, n2 = d0 / dist, d1 / dist, d2 / dist
     mag = repulsion(c.k_col, 1.0 if d_eff == 0.0 else d_eff, c.d_col)
     return mag * n0, mag * n1, mag * n2
-
-
-@jit(inline=True)
-def obstacles_all_pairs(
-    x0: float,
-    x1: float,
-    x2: float,
-    b: int,
-    centers: Array,
-    radii: Array,
-    mask: Mask,
-    c: Local,
-) -> tuple[float, float, float, float]:
-    """Obstacle term (m/s², 3 components) and clearance ``min_j d_ij`` (m, ``inf`` without
-    obstacles) of one UAV at ``x`` (m) over every real obstacle of member ``b`` (``centers``
-    ``(B, M, 3)`` m, ``radii`` ``(B, M)`` m, ``mask`` ``(B, M)``), in index order. The batch
-    arrays are indexed in place: a slice per UAV would cost two atomic reference counts."""
-    f0 = f1 = f2 = 0.0
-    clear = np.inf
-    d_obs = c.d_obs
-    for j in range(radii.shape[1]):
-        if not mask[b, j]:
-            continue
-        d0, d1, d2 = x0 - centers[b, j, 0], x1 - centers[b, j, 1], x2 - centers[b, j, 2]
-        rho = radii[b, j]
-        clear = nearer(clear, sq3(d0, d1, d2), rho)
-        s = dot3(d0, d1, d2, d0, d1, d2)
-        if s > (d_obs + rho) * (d_obs + rho) * (1.0 + 1e-12):
-            continue  # sqrt(s) - rho >= d_obs for sure
-        dist = math.sqrt(s)
-        if dist - rho < d_obs:
-            g0, g1, g2 = obstacle_push(d0, d1, d2, dist, rho, c)
-            f0 += g0
-            f1 += g1
-            f2 += g2
-    return f0, f1, f2, clear
 
 
 @jit(inline=True)
