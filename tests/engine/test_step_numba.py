@@ -49,6 +49,7 @@ KERNEL_MODULES = (
     "uavform.engine.numba.records",
     "uavform.engine.numba.neighbours",
     "uavform.engine.numba.obstacle_tree",
+    "uavform.engine.numba.obstacles",
     "uavform.engine.numba.terms",
 )
 SAMPLE_FIELDS = [f.name for f in fields(reference.Sample)]
