@@ -88,20 +88,20 @@ def scratch() -> Scratch:
 
 @jit(inline=True)
 def obstacles(md: Model, wk: Work) -> Obstacles:
-    """The batch's obstacle parts at this sample (centres ``wk.at``)."""
-    return Obstacles(md.kind, wk.at, md.radius, md.half, md.axis, md.mask)
+    """The batch's obstacle parts at this sample (``wk.part``)."""
+    return Obstacles(wk.part, md.mask)
 
 
 @jit(inline=True)
-def references(b: int, md: Model, st: State, wk: Work) -> None:
-    """Steps 1–3 of docs/model.md up to the leader speed for member ``b`` at time ``wk.t[b]``:
-    places its moving obstacles (``wk.at``) and writes ``wk.chi``, ``wk.o_leader`` (O(k),
+def references(b: int, t: float, md: Model, st: State, wk: Work) -> None:
+    """Steps 1–3 of docs/model.md up to the leader speed for member ``b`` at time ``t`` s:
+    places its moving obstacles (``wk.part``) and writes ``wk.chi``, ``wk.o_leader`` (O(k),
     leader frame, m), ``wk.offset`` (world frame, m), ``wk.e_c`` (m)."""
     frame, p, p_l, o_prev, uav_mask = md.frame, st.p, st.p_l, st.o_prev, md.uav_mask
     v_shape, single_file, o_leader, o_world = md.v_shape, md.single_file, wk.o_leader, wk.offset
     mb = md.member[b]
     if mb.moving:
-        place(b, wk.t[b], md.center, md.velocity, wk.at)
+        place(b, t, md.part, wk.part)
     f0, f1, f2 = frame[b, 0, 0], frame[b, 0, 1], frame[b, 0, 2]
     r0, r1, r2 = frame[b, 1, 0], frame[b, 1, 1], frame[b, 1, 2]
     u0, u1, u2 = frame[b, 2, 0], frame[b, 2, 1], frame[b, 2, 2]
@@ -225,7 +225,7 @@ def uav_command(
     t0 = c.kp * ((c.l0 + o[b, i, 0]) - x0) + c.kv * (c.w0 - v[b, i, 0])
     t1 = c.kp * ((c.l1 + o[b, i, 1]) - x1) + c.kv * (c.w1 - v[b, i, 1])
     t2 = c.kp * ((c.l2 + o[b, i, 2]) - x2) + c.kv * (c.w2 - v[b, i, 2])
-    if ob.kind.shape[1] == 0:
+    if ob.part.shape[1] == 0:
         f0, f1, f2, cl = 0.0, 0.0, 0.0, np.inf
     elif x0 != x0 or x1 != x1 or x2 != x2:
         f0, f1, f2 = np.nan, np.nan, np.nan

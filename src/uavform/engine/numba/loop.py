@@ -229,8 +229,7 @@ def member_steps(
     bufs = scratch()
     p_l, v_l, o_prev, o_leader = st.p_l, wk.v_l, st.o_prev, wk.o_leader
     for k in range(k_lo, min(k_hi, mb.steps + 1)):
-        wk.t[b] = k * mb.dt  # as the reference forms t
-        references(b, md, st, wk)
+        references(b, k * mb.dt, md, st, wk)  # t as the reference forms it
         leader_velocity(b, md, wk)
         member_commands(b, md, st, wk, grid, tree, bufs, threads)
         if threads is None:

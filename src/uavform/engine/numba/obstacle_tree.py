@@ -165,7 +165,8 @@ def _tree_gather(
     the clearance (m). ``stack``, ``bound`` are scratch of at least the tree's depth + 2."""
     node_off, lo, hi, child = tree.node_off, tree.lo, tree.hi, tree.child
     start, count, items = tree.start, tree.counts, tree.items
-    parts = ob.kind.shape[2]
+    pt = ob.part
+    parts = pt.shape[2]
     margin = TREE_MARGIN * (1.0 + d_obs + 2.0 * (abs(x0) + abs(x1) + abs(x2) + rho_max))
     stack[0], bound[0] = node_off[b], 0.0
     sp = 1
@@ -181,7 +182,7 @@ def _tree_gather(
         if left < 0:
             for q in range(start[node], start[node] + count[node]):
                 j = items[q]
-                best, k, clear = obstacle_nearest(x0, x1, x2, b, j, ob, d_obs, clear)
+                best, k, clear = obstacle_nearest(x0, x1, x2, b, j, pt, d_obs, clear)
                 if best < d_obs:
                     if cnt < buf.size:
                         buf[cnt] = j * parts + k
@@ -202,11 +203,12 @@ def _tree_sum(
 ) -> Vec:
     """The obstacle term from the ``cnt`` gathered obstacles, summed in index order."""
     _sort_prefix(buf, cnt)
-    parts = ob.kind.shape[2]
+    pt = ob.part
+    parts = pt.shape[2]
     f0 = f1 = f2 = 0.0
     for t in range(cnt):
         j, k = buf[t] // parts, buf[t] % parts
-        g0, g1, g2 = part_push(x0, x1, x2, b, j, k, ob, c)
+        g0, g1, g2 = part_push(x0, x1, x2, b, j, k, pt, c)
         f0 += g0
         f1 += g1
         f2 += g2

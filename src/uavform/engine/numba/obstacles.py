@@ -20,10 +20,10 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from uavform.config.obstacles import SPHERE
 from uavform.engine.numba.terms import Local, dot3, jit, nearer, obstacle_push, repulsion, sq3
 
 __all__ = [
+    "FIELDS",
     "Obstacles",
     "obstacle_nearest",
     "obstacle_sides",
@@ -40,15 +40,21 @@ Index = NDArray[np.int64]
 Vec = tuple[float, float, float]
 
 
+#: The fields of a part, in order along the last axis of :attr:`Obstacles.part`: its centre
+#: (m, at the sample's time), radius ρ or rounding r (m), half sizes ``a, w, h`` (m), axis
+#: ``(cos ψ, sin ψ)``, kind (``0.0`` sphere, ``1.0`` prism, ``−1.0`` padding, as
+#: :data:`~uavform.config.obstacles.SPHERE` and ``PRISM``) and its obstacle's velocity (m/s).
+FIELDS = ("cx", "cy", "cz", "radius", "a", "w", "h", "ux", "uy", "kind", "vx", "vy", "vz")
+_R, _A, _W, _H, _UX, _UY, _KIND, _V = 3, 4, 5, 6, 7, 8, 9, 10
+_SPHERE = 0.0
+
+
 class Obstacles(NamedTuple):
     """The obstacle parts of a batch at one sample (``B`` members, ``M`` slots of ``S`` parts,
-    as in :class:`~uavform.config.obstacle_batch.ObstacleParams`)."""
+    as in :class:`~uavform.config.obstacle_batch.ObstacleParams`), packed in one array: a
+    kernel's record costs a reference-count call per array each time it is passed on."""
 
-    kind: Index  # (B, M, S) SPHERE, PRISM, −1 padding
-    at: Array  # (B, M, S, 3) m, part centres at this sample
-    radius: Array  # (B, M, S) m, a sphere's ρ or a prism's rounding r
-    half: Array  # (B, M, S, 3) m, (a, w, h)
-    axis: Array  # (B, M, S, 2) (cos ψ, sin ψ)
+    part: Array  # (B, M, S, len(FIELDS)), see FIELDS
     mask: Mask  # (B, M) real obstacles
 
 
@@ -113,7 +119,7 @@ def _edge(
 
 @jit(inline=True)
 def part_sides(
-    s: float, q: float, h: float, b: int, j: int, k: int, ob: Obstacles, frame: Array,
+    s: float, q: float, h: float, b: int, j: int, k: int, pt: Array, frame: Array,
     reach: float, lateral: float,
 ) -> tuple[bool, bool]:  # fmt: skip
     """Whether part ``k`` of obstacle ``j`` of member ``b`` is valid for the flag on the left
@@ -126,12 +132,11 @@ def part_sides(
     crosses a slab face, so ``window_sides`` computes exactly this (``|q| − r`` rounds as
     ``−(q + r)`` for ``q < 0``, and the other bound holds for any ``r ≥ 0``).
     """
-    radius, a, w = ob.radius[b, j, k], ob.half[b, j, k, 0], ob.half[b, j, k, 1]
-    hz = ob.half[b, j, k, 2]
+    radius, a, w, hz = pt[b, j, k, _R], pt[b, j, k, _A], pt[b, j, k, _W], pt[b, j, k, _H]
     if a == 0.0 and w == 0.0:
         valid = s > 0.0 and s <= reach and abs(q) - radius <= lateral and abs(h) < hz
         return valid and q > 0.0, valid and q < 0.0
-    ux, uy = ob.axis[b, j, k, 0], ob.axis[b, j, k, 1]
+    ux, uy = pt[b, j, k, _UX], pt[b, j, k, _UY]
     f0, f1, r0, r1 = frame[b, 0, 0], frame[b, 0, 1], frame[b, 1, 0], frame[b, 1, 1]
     u_s, u_q = ux * f0 + uy * f1, ux * r0 + uy * r1
     v_s, v_q = ux * f1 - uy * f0, ux * r1 - uy * r0
@@ -158,16 +163,17 @@ def obstacle_sides(
     f0, f1, f2 = frame[b, 0, 0], frame[b, 0, 1], frame[b, 0, 2]
     r0, r1, r2 = frame[b, 1, 0], frame[b, 1, 1], frame[b, 1, 2]
     u0, u1, u2 = frame[b, 2, 0], frame[b, 2, 1], frame[b, 2, 2]
+    pt = ob.part
     left = right = False
-    for j in range(ob.kind.shape[1]):
-        for k in range(ob.kind.shape[2]):
-            if ob.kind[b, j, k] < 0:
+    for j in range(pt.shape[1]):
+        for k in range(pt.shape[2]):
+            if pt[b, j, k, _KIND] < 0.0:
                 continue
-            c0, c1, c2 = ob.at[b, j, k, 0] - x0, ob.at[b, j, k, 1] - x1, ob.at[b, j, k, 2] - x2
+            c0, c1, c2 = pt[b, j, k, 0] - x0, pt[b, j, k, 1] - x1, pt[b, j, k, 2] - x2
             s = dot3(c0, c1, c2, f0, f1, f2)
             q = dot3(c0, c1, c2, r0, r1, r2)
             h = dot3(c0, c1, c2, u0, u1, u2)
-            on_left, on_right = part_sides(s, q, h, b, j, k, ob, frame, reach, lateral)
+            on_left, on_right = part_sides(s, q, h, b, j, k, pt, frame, reach, lateral)
             left = left or on_left
             right = right or on_right
         if left and right:
@@ -176,20 +182,19 @@ def obstacle_sides(
 
 
 @jit(inline=True)
-def place(b: int, t: float, center: Array, velocity: Array, at: Array) -> None:
-    """Member ``b``'s part centres at time ``t`` s into ``at``: ``c(0) + v t`` m (``center``,
-    ``at`` ``(B, M, S, 3)`` m, ``velocity`` ``(B, M, 3)`` m/s), as
+def place(b: int, t: float, start: Array, part: Array) -> None:
+    """Member ``b``'s part centres at time ``t`` s into ``part``: ``c(0) + v t`` m from the
+    parts at ``t = 0`` ``start`` (both ``(B, M, S, len(FIELDS))``), as
     :meth:`~uavform.config.obstacle_batch.ObstacleParams.centers_at` forms them."""
-    for j in range(center.shape[1]):
-        for a in range(3):
-            step = velocity[b, j, a] * t
-            for k in range(center.shape[2]):
-                at[b, j, k, a] = center[b, j, k, a] + step
+    for j in range(start.shape[1]):
+        for k in range(start.shape[2]):
+            for a in range(3):
+                part[b, j, k, a] = start[b, j, k, a] + start[b, j, k, _V + a] * t
 
 
 @jit(inline=True)
 def obstacle_nearest(
-    x0: float, x1: float, x2: float, b: int, j: int, ob: Obstacles, d_obs: float,
+    x0: float, x1: float, x2: float, b: int, j: int, pt: Array, d_obs: float,
     clear: float,
 ) -> tuple[float, int, float]:  # fmt: skip
     """Obstacle ``j`` of member ``b`` seen from ``x`` m: the distance (m) of its nearest part
@@ -200,23 +205,22 @@ def obstacle_nearest(
     :func:`~uavform.engine.numba.terms.nearer`): it can neither push nor be the nearest part
     of an obstacle that pushes."""
     best, nearest = np.inf, -1
-    for k in range(ob.kind.shape[2]):
-        kind = ob.kind[b, j, k]
-        if kind < 0:
+    for k in range(pt.shape[2]):
+        kind = pt[b, j, k, _KIND]
+        if kind < 0.0:
             continue
-        d0, d1, d2 = x0 - ob.at[b, j, k, 0], x1 - ob.at[b, j, k, 1], x2 - ob.at[b, j, k, 2]
-        rho = ob.radius[b, j, k]
-        if kind == SPHERE:
+        d0, d1, d2 = x0 - pt[b, j, k, 0], x1 - pt[b, j, k, 1], x2 - pt[b, j, k, 2]
+        rho = pt[b, j, k, _R]
+        if kind == _SPHERE:
             clear = nearer(clear, sq3(d0, d1, d2), rho)
             s = dot3(d0, d1, d2, d0, d1, d2)
             if s > (d_obs + rho) * (d_obs + rho) * (1.0 + 1e-12):
                 continue  # sqrt(s) - rho >= d_obs for sure
             d = math.sqrt(s) - rho
         else:
-            half, axis = ob.half, ob.axis
             d, _, _, _ = prism_surface(
-                d0, d1, d2, rho, half[b, j, k, 0], half[b, j, k, 1], half[b, j, k, 2],
-                axis[b, j, k, 0], axis[b, j, k, 1],
+                d0, d1, d2, rho, pt[b, j, k, _A], pt[b, j, k, _W], pt[b, j, k, _H],
+                pt[b, j, k, _UX], pt[b, j, k, _UY],
             )  # fmt: skip
             clear = min(clear, d)
         if d < best and d < d_obs:
@@ -225,20 +229,19 @@ def obstacle_nearest(
 
 
 @jit(inline=True)
-def part_push(x0: float, x1: float, x2: float, b: int, j: int, k: int, ob: Obstacles,
+def part_push(x0: float, x1: float, x2: float, b: int, j: int, k: int, pt: Array,
               c: Local) -> Vec:  # fmt: skip
     """The obstacle term (eq. 13, m/s²) of part ``k`` of obstacle ``j`` on a UAV at ``x`` m,
     the part within ``d_obs`` (:func:`obstacle_nearest`): ``repulsion(d_reg) n`` with
     ``d_reg = max(d, d_min)``; a sphere through
     :func:`~uavform.engine.numba.terms.obstacle_push` (eqs. 9–10)."""
-    d0, d1, d2 = x0 - ob.at[b, j, k, 0], x1 - ob.at[b, j, k, 1], x2 - ob.at[b, j, k, 2]
-    rho = ob.radius[b, j, k]
-    if ob.kind[b, j, k] == SPHERE:
+    d0, d1, d2 = x0 - pt[b, j, k, 0], x1 - pt[b, j, k, 1], x2 - pt[b, j, k, 2]
+    rho = pt[b, j, k, _R]
+    if pt[b, j, k, _KIND] == _SPHERE:
         return obstacle_push(d0, d1, d2, math.sqrt(dot3(d0, d1, d2, d0, d1, d2)), rho, c)
-    half, axis = ob.half, ob.axis
     d, n0, n1, n2 = prism_surface(
-        d0, d1, d2, rho, half[b, j, k, 0], half[b, j, k, 1], half[b, j, k, 2],
-        axis[b, j, k, 0], axis[b, j, k, 1],
+        d0, d1, d2, rho, pt[b, j, k, _A], pt[b, j, k, _W], pt[b, j, k, _H],
+        pt[b, j, k, _UX], pt[b, j, k, _UY],
     )  # fmt: skip
     mag = repulsion(c.k_obs, d if d > c.d_min else c.d_min, c.d_obs)
     return mag * n0, mag * n1, mag * n2
@@ -255,12 +258,13 @@ def obstacles_all_pairs(
     f0 = f1 = f2 = 0.0
     clear = np.inf
     d_obs = c.d_obs
-    for j in range(ob.kind.shape[1]):
-        if not ob.mask[b, j]:
+    pt, mask = ob.part, ob.mask
+    for j in range(pt.shape[1]):
+        if not mask[b, j]:
             continue
-        best, k, clear = obstacle_nearest(x0, x1, x2, b, j, ob, d_obs, clear)
+        best, k, clear = obstacle_nearest(x0, x1, x2, b, j, pt, d_obs, clear)
         if best < d_obs:
-            g0, g1, g2 = part_push(x0, x1, x2, b, j, k, ob, c)
+            g0, g1, g2 = part_push(x0, x1, x2, b, j, k, pt, c)
             f0 += g0
             f1 += g1
             f2 += g2

@@ -19,8 +19,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
+from uavform.config.obstacle_batch import ObstacleParams
 from uavform.engine.numba.neighbours import Grid
 from uavform.engine.numba.obstacle_tree import Tree, obstacle_tree
+from uavform.engine.numba.obstacles import FIELDS
 from uavform.engine.numba.terms import borrowed, jit
 from uavform.model.geometry import offsets_to_world
 from uavform.results.accumulator import MetricsAccumulator, stall_samples
@@ -43,6 +45,7 @@ __all__ = [
     "lend_run",
     "lend_searches",
     "make_work",
+    "pack_parts",
     "prepared",
     "start_state",
     "swept_bounds",
@@ -119,12 +122,7 @@ class Model(NamedTuple):
     v_shape: Array  # (B, N, 3) O_V
     single_file: Array  # (B, N, 3) O_L
     uav_mask: Mask  # (B, N) real UAVs
-    kind: Index  # (B, M, S) obstacle parts (see ObstacleParams): SPHERE, PRISM, −1 padding
-    center: Array  # (B, M, S, 3) m, part centres at t = 0
-    radius: Array  # (B, M, S) m
-    half: Array  # (B, M, S, 3) m, (a, w, h)
-    axis: Array  # (B, M, S, 2) (cos ψ, sin ψ)
-    velocity: Array  # (B, M, 3) m/s
+    part: Array  # (B, M, S, len(FIELDS)) obstacle parts at t = 0, packed (see FIELDS)
     mask: Mask  # (B, M) real obstacles
     slots: Index  # real UAV slots of every member, member b at slots_off[b] …
     slots_off: Index  # (B+1,)
@@ -143,8 +141,7 @@ class State(NamedTuple):
 class Work(NamedTuple):
     """What a sample computes (docs/model.md steps 1–4), written in place."""
 
-    t: Array  # (B,) s, the sample's time k Δt
-    at: Array  # (B, M, S, 3) m, the part centres at t
+    part: Array  # (B, M, S, len(FIELDS)) the obstacle parts at the sample's time
     chi: Mask  # (B,) χ(k)
     o_leader: Array  # (B, N, 3) m, O(k) in the leader frame
     offset: Array  # (B, N, 3) m, O(k) in the world
@@ -292,25 +289,29 @@ def _make_model(P: BatchParams, use_grid: Mask, use_tree: Mask, bound: Array) ->
         _f64(P.v_shape),
         _f64(P.single_file),
         np.ascontiguousarray(P.uav_mask, dtype=np.bool_),
-        np.ascontiguousarray(ob.kind, dtype=np.int64),
-        _f64(ob.center),
-        _f64(ob.radius),
-        _f64(ob.half),
-        _f64(ob.axis),
-        _f64(ob.velocity),
+        pack_parts(ob),
         mask,
         np.flatnonzero(P.uav_mask.ravel()).astype(np.int64) % P.count,
         np.concatenate(([0], np.cumsum(P.uav_mask.sum(axis=1)))).astype(np.int64),
     )
 
 
+def pack_parts(ob: ObstacleParams) -> Array:
+    """The parts of ``ob`` at ``t = 0`` in one C-ordered array ``(B, M, S, len(FIELDS))``
+    (the fields of :data:`~uavform.engine.numba.obstacles.FIELDS`)."""
+    v = np.broadcast_to(ob.velocity[:, :, None, :], ob.center.shape)
+    columns = (ob.center, ob.radius[..., None], ob.half, ob.axis, ob.kind[..., None], v)
+    part = np.concatenate([np.asarray(c, dtype=np.float64) for c in columns], axis=-1)
+    assert part.shape[-1] == len(FIELDS)
+    return _f64(part)
+
+
 def make_work(P: BatchParams, reach: Array, md: Model) -> Work:
     """Empty per-sample outputs for ``P`` packed as ``md``, sharing the grid reach hints
-    ``reach``; time 0, the obstacles where they start."""
+    ``reach``; the obstacles where they start."""
     B, N = P.batch, P.count
     return Work(
-        t=np.zeros(B),
-        at=md.center.copy(),
+        part=md.part.copy(),
         chi=np.zeros(B, dtype=np.bool_),
         o_leader=np.empty((B, N, 3)),
         offset=np.empty((B, N, 3)),
@@ -347,11 +348,10 @@ def lend(md: Model, st: State, wk: Work) -> tuple[Model, State, Work]:
     b = borrowed
     return (
         Model(b(md.member), b(md.frame), b(md.v_shape), b(md.single_file), b(md.uav_mask),
-              b(md.kind), b(md.center), b(md.radius), b(md.half), b(md.axis), b(md.velocity),
-              b(md.mask), b(md.slots), b(md.slots_off)),
+              b(md.part), b(md.mask), b(md.slots), b(md.slots_off)),
         State(b(st.p), b(st.v), b(st.p_l), b(st.o_prev)),
-        Work(b(wk.t), b(wk.at), b(wk.chi), b(wk.o_leader), b(wk.offset), b(wk.e_c),
-             b(wk.v_l), b(wk.u), b(wk.clear), b(wk.min_sep), b(wk.reach), b(wk.parts)),
+        Work(b(wk.part), b(wk.chi), b(wk.o_leader), b(wk.offset), b(wk.e_c), b(wk.v_l),
+             b(wk.u), b(wk.clear), b(wk.min_sep), b(wk.reach), b(wk.parts)),
     )  # fmt: skip
 
 

@@ -65,24 +65,25 @@ PARALLEL_WORK = 20_000
 
 
 @jit()
-def _references(members: Index, md: Model, st: State, wk: Work) -> None:
-    """Steps 1–3 (up to the leader speed) of ``members`` into ``wk``, one after the other."""
+def _references(members: Index, times: Array, md: Model, st: State, wk: Work) -> None:
+    """Steps 1–3 (up to the leader speed) of ``members`` at ``times`` s ``(B,)`` into ``wk``,
+    one after the other."""
     for t in range(members.size):
-        references(members[t], md, st, wk)
+        references(members[t], times[members[t]], md, st, wk)
 
 
 @jit(parallel=True)
-def _references_threaded(members: Index, md: Model, st: State, wk: Work) -> None:
+def _references_threaded(members: Index, times: Array, md: Model, st: State, wk: Work) -> None:
     """Steps 1–3 of ``members``, spread over numba's threads."""
     for t in numba.prange(members.size):
-        _member_references(members[t], md, st, wk)
+        _member_references(members[t], times[members[t]], md, st, wk)
 
 
 @jit()
-def _member_references(b: int, md: Model, st: State, wk: Work) -> None:
+def _member_references(b: int, t: float, md: Model, st: State, wk: Work) -> None:
     """:func:`~uavform.engine.numba.command.references` as a call of its own (a ``prange``
     body must not have it inlined, see :mod:`uavform.engine.numba.loop`)."""
-    references(b, md, st, wk)
+    references(b, t, md, st, wk)
 
 
 @jit()
@@ -235,8 +236,8 @@ def sample(
         raise ValueError(f"`k` must be within 0 … {P.steps} for moving obstacles (got {k})")
     st = State(_f64(p), _f64(v), _f64(p_l), _f64(o_prev))
     wk = make_work(P, prep.reach, md)
-    wk.t[:] = k * P.dt  # as the reference forms t
-    plan.references(np.arange(P.batch, dtype=np.int64), md, st, wk)
+    times = k * P.dt  # as the reference forms t
+    plan.references(np.arange(P.batch, dtype=np.int64), _f64(times), md, st, wk)
     wk.v_l[:] = leader_speed(wk.e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)[:, None] * P.d_f
     for run, (members, grid, tree) in plan.runs:
         run(members, md, st, wk, grid, tree, None)
