@@ -155,7 +155,7 @@ def _tree_gather(
     tree: Tree,
     ob: Obstacles,
     rho_max: float,
-    d_obs: float,
+    c: Local,
     buf: Index,
     stack: Index,
     bound: Array,
@@ -163,6 +163,7 @@ def _tree_gather(
     """The obstacles with a part closer than ``d_obs`` into ``buf`` while it has room, each
     as ``j S + k`` (``k`` its nearest part, ``S`` the part slots); returns their count and
     the clearance (m). ``stack``, ``bound`` are scratch of at least the tree's depth + 2."""
+    d_obs = c.d_obs
     node_off, lo, hi, child = tree.node_off, tree.lo, tree.hi, tree.child
     start, count, items = tree.start, tree.counts, tree.items
     pt = ob.part
@@ -182,7 +183,7 @@ def _tree_gather(
         if left < 0:
             for q in range(start[node], start[node] + count[node]):
                 j = items[q]
-                best, k, clear = obstacle_nearest(x0, x1, x2, b, j, pt, d_obs, clear)
+                best, k, clear, _, _, _ = obstacle_nearest(x0, x1, x2, b, j, pt, c, clear)
                 if best < d_obs:
                     if cnt < buf.size:
                         buf[cnt] = j * parts + k
@@ -238,11 +239,10 @@ def tree_obstacles(
     (plus a margin), nearer child first: all obstacles with a part within ``d_obs`` and the
     part of least clearance are met; the active ones are summed in index order.
     """
-    d_obs = c.d_obs
-    cnt, clear = _tree_gather(x0, x1, x2, b, tree, ob, rho_max, d_obs, buf, stack, bound)
+    cnt, clear = _tree_gather(x0, x1, x2, b, tree, ob, rho_max, c, buf, stack, bound)
     if cnt > buf.size:
         big = np.empty(cnt, dtype=np.int64)
-        cnt, clear = _tree_gather(x0, x1, x2, b, tree, ob, rho_max, d_obs, big, stack, bound)
+        cnt, clear = _tree_gather(x0, x1, x2, b, tree, ob, rho_max, c, big, stack, bound)
         f0, f1, f2 = _tree_sum(x0, x1, x2, b, ob, big, cnt, c)
     else:
         f0, f1, f2 = _tree_sum(x0, x1, x2, b, ob, buf, cnt, c)

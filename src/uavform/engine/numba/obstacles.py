@@ -194,17 +194,19 @@ def place(b: int, t: float, start: Array, part: Array) -> None:
 
 @jit(inline=True)
 def obstacle_nearest(
-    x0: float, x1: float, x2: float, b: int, j: int, pt: Array, d_obs: float,
-    clear: float,
-) -> tuple[float, int, float]:  # fmt: skip
-    """Obstacle ``j`` of member ``b`` seen from ``x`` m: the distance (m) of its nearest part
-    among those closer than ``d_obs`` m (``inf`` when none is), that part (``−1``: none) and
-    the clearance ``clear`` m lowered to every part's distance.
+    x0: float, x1: float, x2: float, b: int, j: int, pt: Array, c: Local, clear: float
+) -> tuple[float, int, float, float, float, float]:
+    """Obstacle ``j`` of member ``b`` (parts ``pt``) seen from ``x`` m: the distance (m) of
+    its nearest part among those closer than ``d_obs`` m (``inf`` when none is), that part
+    (``−1``: none), the clearance ``clear`` m lowered to every part's distance, and that
+    part's push (eq. 13, m/s², as :func:`part_push` computes it; zero without one).
 
     A sphere part that is surely not within ``d_obs`` is not measured twice (see
     :func:`~uavform.engine.numba.terms.nearer`): it can neither push nor be the nearest part
     of an obstacle that pushes."""
+    d_obs = c.d_obs
     best, nearest = np.inf, -1
+    g0 = g1 = g2 = 0.0
     for k in range(pt.shape[2]):
         kind = pt[b, j, k, _KIND]
         if kind < 0.0:
@@ -216,16 +218,22 @@ def obstacle_nearest(
             s = dot3(d0, d1, d2, d0, d1, d2)
             if s > (d_obs + rho) * (d_obs + rho) * (1.0 + 1e-12):
                 continue  # sqrt(s) - rho >= d_obs for sure
-            d = math.sqrt(s) - rho
+            dist = math.sqrt(s)
+            d = dist - rho
+            if d < best and d < d_obs:
+                best, nearest = d, k
+                g0, g1, g2 = obstacle_push(d0, d1, d2, dist, rho, c)
         else:
-            d, _, _, _ = prism_surface(
+            d, n0, n1, n2 = prism_surface(
                 d0, d1, d2, rho, pt[b, j, k, _A], pt[b, j, k, _W], pt[b, j, k, _H],
                 pt[b, j, k, _UX], pt[b, j, k, _UY],
             )  # fmt: skip
             clear = min(clear, d)
-        if d < best and d < d_obs:
-            best, nearest = d, k
-    return best, nearest, clear
+            if d < best and d < d_obs:
+                best, nearest = d, k
+                mag = repulsion(c.k_obs, d if d > c.d_min else c.d_min, d_obs)
+                g0, g1, g2 = mag * n0, mag * n1, mag * n2
+    return best, nearest, clear, g0, g1, g2
 
 
 @jit(inline=True)
@@ -257,14 +265,12 @@ def obstacles_all_pairs(
     reference counts."""
     f0 = f1 = f2 = 0.0
     clear = np.inf
-    d_obs = c.d_obs
     pt, mask = ob.part, ob.mask
     for j in range(pt.shape[1]):
         if not mask[b, j]:
             continue
-        best, k, clear = obstacle_nearest(x0, x1, x2, b, j, pt, d_obs, clear)
-        if best < d_obs:
-            g0, g1, g2 = part_push(x0, x1, x2, b, j, k, pt, c)
+        best, _, clear, g0, g1, g2 = obstacle_nearest(x0, x1, x2, b, j, pt, c, clear)
+        if best < c.d_obs:
             f0 += g0
             f1 += g1
             f2 += g2
