@@ -149,7 +149,7 @@ def part_sides(
     lo, hi = _edge(s_1, q_1, s_2, q_2, reach, lo, hi)
     lo, hi = _edge(s_2, q_2, s_3, q_3, reach, lo, hi)
     lo, hi = _edge(s_3, q_3, s_0, q_0, reach, lo, hi)
-    valid = lo <= hi and hi - radius <= lateral and lo + radius >= -lateral and abs(h) < hz
+    valid = lo <= hi and lo - radius <= lateral and hi + radius >= -lateral and abs(h) < hz
     return valid and hi > 0.0, valid and lo < 0.0
 
 
