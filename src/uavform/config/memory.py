@@ -98,8 +98,9 @@ def recorded_samples(steps: int, steps_each: Sequence[int], every: int, record: 
 @dataclass(frozen=True)
 class BatchShape:
     """The sizes a batch's memory depends on: ``batch`` members ``B``, ``uavs`` ``N`` and
-    ``obstacles`` ``M`` (the largest member's), ``steps`` ``K`` and the members' ``steps_each``
-    ``K_b``; ``fused``: the whole-run compiled loop, which keeps ``(K+1, B)`` series;
+    ``obstacles`` ``M·S`` (obstacle slots times parts per obstacle, the largest member's),
+    ``steps`` ``K`` and the members' ``steps_each`` ``K_b``; ``fused``: the whole-run compiled
+    loop, which keeps ``(K+1, B)`` series;
     ``pairs``: the numpy path, which takes all UAV pairs at once; ``disturbed``: a
     ``[disturbances]`` trace is recorded too."""
 

@@ -85,7 +85,9 @@ def check_memory(
     plain = VariantParams.from_scenarios(scenarios).plain and not disturbed
     numba = backend != "numpy" and plain and not custom and _numba_installed()
     n = max(s.formation.count for s in scenarios)
-    m = max(len(s.obstacles) for s in scenarios)
+    # the numpy path holds (B, N, M, S) arrays: obstacle slots times parts per obstacle
+    parts = max((len(o.parts()) for s in scenarios for o in s.obstacles), default=1)
+    m = max(len(s.obstacles) for s in scenarios) * parts
     steps_each = [s.steps for s in scenarios]
     fused = numba  # the compiled loop keeps the (K+1, B) series of every batch
     shape = BatchShape(
