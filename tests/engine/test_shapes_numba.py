@@ -7,13 +7,15 @@ moving obstacles against their closed-form positions.
 from __future__ import annotations
 
 import math
-from dataclasses import fields, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 import pytest
 
 pytest.importorskip("numba")
+
+from compiled_checks import RTOL, RUN_ARRAYS, SAMPLE_FIELDS, assert_run_close
 
 import uavform
 from uavform.config.batch import BatchParams
@@ -25,34 +27,12 @@ from uavform.engine.loop import simulate_batch
 from uavform.engine.numba import records
 from uavform.engine.numba import step as step_numba
 from uavform.model.geometry import leader_frame
-from uavform.results.run import Run
 from uavform.world.shapes import Shapes
-
-RTOL = 1e-12
-SAMPLE_FIELDS = [f.name for f in fields(reference.Sample)]
-RUN_ARRAYS = [
-    f.name
-    for f in fields(Run)
-    if f.name not in ("scenario", "summary", "disturbance", "diagnostics", "provenance")
-]
-
-
-def assert_close(a: np.ndarray, b: np.ndarray, what: str) -> None:
-    """Booleans equal; floats within ``RTOL`` of the array's largest finite magnitude, ``NaN``
-    and ``inf`` in the same places."""
-    a, b = np.asarray(a), np.asarray(b)
-    assert a.shape == b.shape, what
-    if a.dtype == bool:
-        np.testing.assert_array_equal(a, b, err_msg=what)
-        return
-    finite = np.abs(b[np.isfinite(b)])
-    scale = float(finite.max()) if finite.size else 0.0
-    np.testing.assert_allclose(a, b, rtol=RTOL, atol=RTOL * scale, equal_nan=True, err_msg=what)
 
 
 def assert_same_sample(s: reference.Sample, r: reference.Sample, what: str) -> None:
     for name in SAMPLE_FIELDS:
-        assert_close(getattr(s, name), getattr(r, name), f"{what} {name}")
+        assert_run_close(getattr(s, name), getattr(r, name), f"{what} {name}")
 
 
 # -- random batches of every shape -----------------------------------------------------------
@@ -337,7 +317,7 @@ def test_mixed_shape_runs_match_numpy(search: str, monkeypatch: pytest.MonkeyPat
     for ra, rb in zip(a, b, strict=True):
         assert ra.provenance["backend"] == "numba" and rb.provenance["backend"] == "numpy"
         for name in RUN_ARRAYS:
-            assert_close(getattr(ra, name), getattr(rb, name), name)
+            assert_run_close(getattr(ra, name), getattr(rb, name), name)
         np.testing.assert_array_equal(ra.mode, rb.mode)
         ma, mb = ra.metrics(), rb.metrics()
         assert ma.keys() == mb.keys()

@@ -12,7 +12,7 @@ import os
 import subprocess
 import sys
 import time
-from dataclasses import fields, replace
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -21,6 +21,8 @@ from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
 pytest.importorskip("numba")
+
+from compiled_checks import RTOL, RUN_ARRAYS, SAMPLE_FIELDS, assert_run_close, assert_summary_close
 
 import uavform
 from uavform.config.batch import BatchParams
@@ -37,10 +39,8 @@ from uavform.model.forces import (
 from uavform.model.formation import restricted_space, smooth_offsets, target_offsets
 from uavform.model.geometry import leader_frame, min_pair_distance, offsets_to_world
 from uavform.model.leader import centre_error, leader_speed
-from uavform.results.run import Run
 from uavform.world.spheres import Spheres
 
-RTOL = 1e-12
 KERNEL_MODULES = (
     "uavform.engine.numba.step",
     "uavform.engine.numba.loop",
@@ -52,12 +52,6 @@ KERNEL_MODULES = (
     "uavform.engine.numba.obstacles",
     "uavform.engine.numba.terms",
 )
-SAMPLE_FIELDS = [f.name for f in fields(reference.Sample)]
-RUN_ARRAYS = [
-    f.name
-    for f in fields(Run)
-    if f.name not in ("scenario", "summary", "disturbance", "diagnostics", "provenance")
-]
 
 
 def assert_same(a: np.ndarray, b: np.ndarray, what: str) -> None:
@@ -68,34 +62,6 @@ def assert_same(a: np.ndarray, b: np.ndarray, what: str) -> None:
         np.testing.assert_array_equal(a, b, err_msg=what)
     else:
         np.testing.assert_allclose(a, b, rtol=RTOL, atol=0.0, equal_nan=True, err_msg=what)
-
-
-def assert_run_close(a: np.ndarray, b: np.ndarray, what: str) -> None:
-    """Whole runs: equal to ``RTOL`` relative to the largest finite magnitude of the array.
-
-    The whole-run loop takes ``exp`` from the C library, which differs from numpy's in the last
-    bit now and then; a command that is a near-cancelling sum of such terms (−0.0089 out of
-    terms of 10 m/s²) then differs by 1e-12 of itself but by 1e-15 of the terms.
-    """
-    a, b = np.asarray(a), np.asarray(b)
-    assert a.shape == b.shape, what
-    if a.dtype == bool:
-        np.testing.assert_array_equal(a, b, err_msg=what)
-        return
-    finite = np.abs(b[np.isfinite(b)])
-    scale = float(finite.max()) if finite.size else 0.0
-    np.testing.assert_allclose(a, b, rtol=RTOL, atol=RTOL * scale, equal_nan=True, err_msg=what)
-
-
-def assert_summary_close(a: dict, b: dict) -> None:
-    """Run measures equal; floats to ``RTOL`` relative (of themselves, or of 1 m near 0)."""
-    assert a.keys() == b.keys()
-    for key in a:
-        x, y = a[key], b[key]
-        if isinstance(y, float) and isinstance(x, float):
-            assert x == pytest.approx(y, rel=RTOL, abs=RTOL), key
-        else:
-            assert x == y, key
 
 
 def assert_same_sample(s: reference.Sample, r: reference.Sample, what: str = "") -> None:
