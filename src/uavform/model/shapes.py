@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "core_sides",
     "far_side",
     "prism_surface",
     "sphere_surface",
@@ -126,7 +127,20 @@ def window_sides(
     corners = [(1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0)]
     vs = [s + sa * a * u_s + sw * w * v_s for sa, sw in corners]
     vq = [q + sa * a * u_q + sw * w * v_q for sa, sw in corners]
-    lo, hi = np.full(np.shape(s), np.inf), np.full(np.shape(s), -np.inf)
+    return core_sides(vs, vq, h, (radius, half[..., 2]), reach, lateral)
+
+
+def core_sides(
+    vs: list[Array], vq: list[Array], h: Array, rounding: tuple[Array, Array], reach: Array,
+    lateral: Array,
+) -> tuple[Mask, Mask]:  # fmt: skip
+    """The clip of :func:`window_sides` for a core given by its four corners in route
+    coordinates: ``vs``, ``vq`` four arrays m ``(…)`` each (forward and left of the leader,
+    in order round the core); ``h`` m ``(…)`` the part centre above the leader;
+    ``rounding = (r, h_part)`` m; ``reach`` ``R_det``, ``lateral`` ``W_det`` m. Returns
+    ``(left, right)`` bool ``(…)``."""
+    radius, height = rounding
+    lo, hi = np.full(np.shape(vs[0]), np.inf), np.full(np.shape(vs[0]), -np.inf)
     for k in range(4):
         inside = (vs[k] > 0.0) & (vs[k] <= reach)
         lo, hi = (
@@ -142,10 +156,5 @@ def window_sides(
                 np.where(cross, np.minimum(lo, qc), lo),
                 np.where(cross, np.maximum(hi, qc), hi),
             )
-    valid = (
-        (lo <= hi)
-        & (lo - radius <= lateral)
-        & (hi + radius >= -lateral)
-        & (np.abs(h) < half[..., 2])
-    )
+    valid = (lo <= hi) & (lo - radius <= lateral) & (hi + radius >= -lateral) & (np.abs(h) < height)
     return np.asarray(valid & (hi > 0.0)), np.asarray(valid & (lo < 0.0))
