@@ -14,10 +14,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.patches import Circle, Polygon, Rectangle
+from matplotlib.patches import Polygon, Rectangle
 
 from uavform.config.obstacle_batch import ObstacleParams
 from uavform.config.obstacles import obstacle_adapter
+from uavform.figures.outlines import footprint
 from uavform.model.shapes import window_sides
 
 REACH, LATERAL = 75.0, 40.0  # the paper's R_det and W_det, m
@@ -34,12 +35,6 @@ OBSTACLES = [
     # a pole too far aside
     {"shape": "cylinder", "center": [50.0, 58.0, 20.0], "radius": 5.0, "height": 40.0},
 ]  # fmt: skip
-
-
-def _core_corners(center: np.ndarray, half: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    u, v = np.array([axis[0], axis[1]]), np.array([-axis[1], axis[0]])
-    signs = ((1, 1), (1, -1), (-1, -1), (-1, 1))
-    return np.array([center[:2] + a * half[0] * u + b * half[1] * v for a, b in signs])
 
 
 def _clip_to_slab(corners: np.ndarray) -> np.ndarray:
@@ -78,30 +73,17 @@ def main() -> None:
                 np.array(rel @ d_f), np.array(rel @ d_r), np.array(rel[2]), (np.array(r), half,
                 np.array(axis)), (d_f, d_r), np.array(REACH), np.array(LATERAL),
             )  # fmt: skip
-            corners = _core_corners(c, half, axis)
+            # the core: the footprint shrunk by the rounding (a rectangle, a segment, a point)
+            corners = footprint(part, grow=-r) if part.kind else c[None, :2]
             valid = bool(left or right)
             names.append("L" * bool(left) + "R" * bool(right))
             colour = "tab:red" if valid else "0.35"
-            if part.kind == 0 or (half[0] == 0 and half[1] == 0):
-                ax.add_patch(Circle(c[:2], r, fill=False, ec="0.35", lw=1.0))
+            ax.add_patch(Polygon(footprint(part), closed=True, fill=False, ec="0.35", lw=1.0))
+            if len(corners) == 1 or (half[0] == 0 and half[1] == 0):
                 ax.plot(*c[:2], "o", color=colour, ms=4)
                 continue
-            if r > 0:  # a wall segment: a capsule
-                u = np.array([axis[0], axis[1]])
-                v = np.array([-u[1], u[0]])
-                ends = (c[:2] - half[0] * u, c[:2] + half[0] * u)
-                ring = [
-                    ends[0] + r * (np.cos(t) * v + np.sin(t) * -u)
-                    for t in np.linspace(0, np.pi, 12)
-                ]
-                ring += [
-                    ends[1] + r * (np.cos(t) * -v + np.sin(t) * u)
-                    for t in np.linspace(0, np.pi, 12)
-                ]
-                ax.add_patch(Polygon(ring, closed=True, fill=False, ec="0.35", lw=1.0))
-                ax.plot(*np.array(ends).T, color="0.35", lw=2.5)
-            else:
-                ax.add_patch(Polygon(corners, closed=True, fill=False, ec="0.35", lw=1.5))
+            if r > 0:  # a wall segment: draw its core line
+                ax.plot(*corners.T, color="0.35", lw=2.5)
             inside = _clip_to_slab(corners)
             if valid and len(inside):
                 if r > 0:

@@ -3,13 +3,16 @@ whole-run arrays and measures within ``RTOL`` of their scale."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import fields
 from typing import Any
 
 import numpy as np
 import pytest
 
+from uavform.config.scenario import Scenario
 from uavform.engine import reference
+from uavform.engine.loop import simulate_batch
 from uavform.results.run import Run
 
 #: Relative tolerance of compiled against numpy: 1e-12 of each quantity's scale.
@@ -49,3 +52,16 @@ def assert_summary_close(a: dict[str, Any], b: dict[str, Any]) -> None:
             assert x == pytest.approx(y, rel=RTOL, abs=RTOL), key
         else:
             assert x == y, key
+
+
+def assert_batch_matches_numpy(scenarios: Sequence[Scenario]) -> tuple[list[Run], list[Run]]:
+    """``simulate_batch`` of ``scenarios`` on numba and on numpy: every run's arrays
+    (:func:`assert_run_close`) and measures (:func:`assert_summary_close`) agree. Returns the
+    runs, numba's first."""
+    a = simulate_batch(scenarios, backend="numba")
+    b = simulate_batch(scenarios, backend="numpy")
+    for ra, rb in zip(a, b, strict=True):
+        for field in RUN_ARRAYS:
+            assert_run_close(getattr(ra, field), getattr(rb, field), field)
+        assert_summary_close(ra.summary, rb.summary)
+    return a, b

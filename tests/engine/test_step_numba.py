@@ -22,7 +22,14 @@ from scipy.spatial import cKDTree
 
 pytest.importorskip("numba")
 
-from compiled_checks import RTOL, RUN_ARRAYS, SAMPLE_FIELDS, assert_run_close, assert_summary_close
+from compiled_checks import (
+    RTOL,
+    RUN_ARRAYS,
+    SAMPLE_FIELDS,
+    assert_batch_matches_numpy,
+    assert_run_close,
+    assert_summary_close,
+)
 
 import uavform
 from uavform.config.batch import BatchParams
@@ -368,12 +375,7 @@ def test_batch_of_mixed_members_matches_numpy() -> None:
         uavform.load_scenario("open-field").with_overrides({"simulation.duration": 3.0}),
         base.with_overrides({"simulation.duration": 5.0, "leader.heading": [0.6, 0.8, 0.0]}),
     ]
-    a = uavform.engine.loop.simulate_batch(scs, backend="numba")
-    b = uavform.engine.loop.simulate_batch(scs, backend="numpy")
-    for ra, rb in zip(a, b, strict=True):
-        for field in RUN_ARRAYS:
-            assert_run_close(getattr(ra, field), getattr(rb, field), field)
-        assert_summary_close(ra.summary, rb.summary)
+    assert_batch_matches_numpy(scs)
 
 
 # -- module behaviour ----------------------------------------------------------------------------
@@ -417,12 +419,7 @@ def test_one_compiled_loop_serves_every_plain_batch() -> None:
         uavform.load_scenario("open-field", {"simulation.duration": 2.5}),
         uavform.Scenario.model_validate({**paper.to_dict(), "obstacles": many}),
     ]  # fmt: skip
-    a = uavform.engine.loop.simulate_batch(scs, backend="numba")
-    b = uavform.engine.loop.simulate_batch(scs, backend="numpy")
-    for ra, rb in zip(a, b, strict=True):
-        for field in RUN_ARRAYS:
-            assert_run_close(getattr(ra, field), getattr(rb, field), field)
-        assert_summary_close(ra.summary, rb.summary)
+    assert_batch_matches_numpy(scs)
 
 
 def test_wide_member_split_across_threads_matches_numpy(monkeypatch: pytest.MonkeyPatch) -> None:

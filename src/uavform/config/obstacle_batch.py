@@ -102,11 +102,10 @@ class ObstacleParams:
     def static_spheres(self) -> bool:
         """True when every real obstacle is a sphere at rest: the paper's world, which
         :class:`uavform.world.Spheres` computes exactly as it always has."""
-        real = self.mask
+        real = self.mask  # a sphere is one part, so its shape says it all
         return bool(
             np.all(self.shape[real] == SHAPES.index("sphere"))
             and np.all(self.velocity[real] == 0.0)
-            and np.all(self.kind[..., 1:][self.part_mask[..., 1:]] == SPHERE)
         )
 
     def centers_at(self, t: Array) -> Array:

@@ -45,6 +45,8 @@ class Shapes(World):
         self._mask = obstacles.mask
         self._parts = obstacles.part_mask
         self._sphere = obstacles.kind == SPHERE
+        # which formulas the parts need: a world of one kind computes only that one
+        self._kinds = (bool(self._sphere.any()), bool((self._parts & ~self._sphere).any()))
 
     @classmethod
     def of_scenario(cls, scenario: Scenario) -> Shapes:
@@ -61,11 +63,19 @@ class Shapes(World):
         normal ``(B, N, M, S, 3)``."""
         ob = self.obstacles
         rel = points[:, :, None, None, :] - ob.centers_at(t)[:, None]
-        ds, ns = sphere_surface(rel, ob.radius[:, None], fallback[:, None, None, None, :])
-        dp, np_ = prism_surface(rel, ob.radius[:, None], ob.half[:, None], ob.axis[:, None])
-        sphere = self._sphere[:, None]
-        distance = np.where(sphere, ds, dp)
-        normal = np.where(sphere[..., None], ns, np_)
+        spheres, prisms = self._kinds
+        if spheres:
+            distance, normal = sphere_surface(
+                rel, ob.radius[:, None], fallback[:, None, None, None, :]
+            )
+        if prisms or not spheres:
+            dp, np_ = prism_surface(rel, ob.radius[:, None], ob.half[:, None], ob.axis[:, None])
+            if spheres:
+                sphere = self._sphere[:, None]
+                distance = np.where(sphere, distance, dp)
+                normal = np.where(sphere[..., None], normal, np_)
+            else:
+                distance, normal = dp, np_
         return np.where(self._parts[:, None], distance, np.inf), normal
 
     def surface(self, points: Array, t: Array, fallback: Array) -> tuple[Array, Array]:
