@@ -238,14 +238,12 @@ def core_reach(parts: Sequence[Part], origin: Array, direction: Array) -> float:
     detection window (docs/model.md, "Obstacle shapes") sees a part once its core is within
     ``R_det`` ahead; a sphere's core is its centre."""
     e = np.asarray(direction, dtype=np.float64)
-    best = np.inf
-    for p in parts:
-        s = float((np.asarray(p.center) - origin) @ e)
-        if p.kind != SPHERE:
-            ux, uy = p.axis
-            s -= p.half[0] * abs(ux * e[0] + uy * e[1]) + p.half[1] * abs(ux * e[1] - uy * e[0])
-        best = min(best, s)
-    return best
+    c = np.array([p.center for p in parts], dtype=np.float64).reshape(-1, 3)
+    # a core is its part without the rounding and the height (a sphere's: its centre)
+    half = np.array([(*p.half[:2], 0.0) if p.kind != SPHERE else (0.0, 0.0, 0.0) for p in parts])
+    flat = np.zeros(len(parts))
+    core = far_side(e[None], flat, half.reshape(-1, 3), np.array([p.axis for p in parts]), flat > 0)
+    return float(((c - origin) @ e - core).min(initial=np.inf))
 
 
 def is_moving(obstacle: Obstacle) -> bool:
