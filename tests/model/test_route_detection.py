@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from uavform.config.obstacle_batch import ObstacleParams
 from uavform.config.obstacles import obstacle_adapter
 from uavform.model.route import RoutePath
-from uavform.model.route_detection import route_sides
+from uavform.model.route_detection import route_sides as batch_sides
 from uavform.model.shapes import window_sides
 
 REACH, LATERAL = 75.0, 40.0
@@ -26,6 +26,19 @@ def _parts(*entries: dict) -> tuple[np.ndarray, ...]:
 
 def _wall(p0: list[float], p1: list[float]) -> dict:
     return {"shape": "wall", "points": [p0, p1], "thickness": 2.0, "bottom": 0.0, "top": 60.0}
+
+
+def route_sides(
+    path: RoutePath, progress: float, leader: np.ndarray, parts: tuple, reach: float,
+    lateral: float,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """One member's parts against its route (the leader is on the route at ``progress``)."""
+    np.testing.assert_allclose(path.position(np.array(progress)), leader, atol=1e-9)
+    left, right = batch_sides(
+        path.batch, np.array([progress]), tuple(a[None] for a in parts), np.array([reach]),
+        np.array([lateral]),
+    )  # fmt: skip
+    return left[0], right[0]
 
 
 def _flag(left: np.ndarray, right: np.ndarray) -> bool:

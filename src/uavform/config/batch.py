@@ -19,6 +19,8 @@ from uavform.config.disturbance_batch import DisturbanceParams
 from uavform.config.obstacle_batch import ObstacleParams
 from uavform.config.scenario import Scenario
 from uavform.model.geometry import leader_frame
+from uavform.model.route import RoutePath
+from uavform.model.routes import Routes
 
 __all__ = ["BatchParams"]
 
@@ -39,6 +41,10 @@ class BatchParams:
     and ``steps_each`` ``(B,)`` the members' own ``K_b``. ``variant`` holds the
     ``[controller]`` options (``None``: all off). ``disturbances``: the members'
     ``[disturbances]`` (``None`` when no member has one, see :attr:`undisturbed`).
+    ``routes``: the members' ``[leader] route`` paths (``None`` when no member has one;
+    ``routes.on`` marks those that do), and ``slot_velocity`` ``(B,)``: the members whose
+    followers track their slot's rigid-body velocity on the route (``control.follower_velocity
+    = "slot"``; ``None`` without routes).
     """
 
     dt: Array
@@ -73,6 +79,8 @@ class BatchParams:
     obstacles: ObstacleParams
     variant: VariantParams | None = None
     disturbances: DisturbanceParams | None = None
+    routes: Routes | None = None
+    slot_velocity: NDArray[np.bool_] | None = None
 
     @property
     def controller_plain(self) -> bool:
@@ -95,6 +103,11 @@ class BatchParams:
         disturbance): the model the compiled backends implement. Anything else runs on the numpy
         path."""
         return self.controller_plain and self.undisturbed
+
+    @property
+    def straight(self) -> bool:
+        """True when no member flies a route: every leader flies straight along its heading."""
+        return self.routes is None
 
     @property
     def batch(self) -> int:
@@ -129,6 +142,7 @@ class BatchParams:
         heading = col(lambda s: s.leader.heading)
         d_f, d_r, d_u = leader_frame(heading)
         obstacles = ObstacleParams.from_lists([s.obstacles for s in scenarios])
+        routes, slot = _routes(scenarios)
         centers, radii = obstacles.bounds()
         return cls(
             dt=col(lambda s: s.simulation.dt),
@@ -163,4 +177,25 @@ class BatchParams:
             obstacles=obstacles,
             variant=VariantParams.from_scenarios(scenarios),
             disturbances=DisturbanceParams.from_scenarios(scenarios),
+            routes=routes,
+            slot_velocity=slot,
         )
+
+
+def _routes(scenarios: Sequence[Scenario]) -> tuple[Routes | None, NDArray[np.bool_] | None]:
+    """The members' routes as a batch (a member without one: the line of its heading, not
+    flown as a route), and which follow their slot's velocity; ``None`` when none has one."""
+    if all(s.leader.route is None for s in scenarios):
+        return None, None
+    paths = []
+    for s in scenarios:
+        lead = s.leader
+        if lead.path is None:
+            start = np.array(lead.start)
+            paths.append(RoutePath.through(np.array([start, start + np.array(lead.heading)]), 1.0))
+        else:
+            paths.append(lead.path)
+    on = [s.leader.route is not None for s in scenarios]
+    slot = np.array([o and s.control.follower_velocity == "slot"
+                     for o, s in zip(on, scenarios, strict=True)])  # fmt: skip
+    return Routes.stack(paths, on), slot

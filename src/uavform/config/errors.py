@@ -13,6 +13,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from uavform.config.obstacles import SHAPES
+from uavform.config.problems import CrossFieldError, Problem
 
 __all__ = [
     "CrossFieldError",
@@ -30,18 +31,6 @@ class ScenarioError(ValueError):
     def __init__(self, lines: list[str]):
         super().__init__("\n".join(lines))
         self.lines = lines
-
-
-#: A cross-field problem: the field to name, the rule broken, and every field the rule reads.
-Problem = tuple[str, str, tuple[str, ...]]
-
-
-class CrossFieldError(ValueError):
-    """Raised by :meth:`Scenario._cross_checks` with every problem it found."""
-
-    def __init__(self, problems: list[Problem]):
-        super().__init__("; ".join(f"{f}: {r}" for f, r, _ in problems))
-        self.problems = problems
 
 
 # -- error messages -----------------------------------------------------------------------------

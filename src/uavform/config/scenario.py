@@ -179,6 +179,16 @@ class Scenario(_Section):
         data["obstacles"] = _to_lists([o.dump() for o in self.obstacles])
         for key in self.formation.generated:  # regenerated on load, so count can change
             del data["formation"][key]
+        lead, ctl = data["leader"], data["control"]
+        if self.leader.route is None:
+            # options of a route, left out without one at their defaults (resolved files and
+            # sweep run ids of straight scenarios stay what they were)
+            for section, key, default in ((lead, "turn_radius", 20.0),
+                                          (ctl, "follower_velocity", "slot")):  # fmt: skip
+                if section[key] == default:
+                    del section[key]
+        else:  # the route fixes them
+            del lead["start"], lead["heading"]
         if self.controller == ControllerOptions():
             # all off: left out, so that a plain scenario's resolved file (and a sweep's run
             # ids, hashes of it) stay what they were before the section existed
@@ -243,8 +253,15 @@ def apply_overrides(data: dict[str, Any], overrides: Mapping[str, Any]) -> dict[
     """Set dotted keys (``"control.kp"``, ``"obstacles.0.radius"``) in a copy of raw ``data``.
 
     Missing tables are created, so an unknown section is reported by validation, not here.
+    A new ``leader.route`` drops the ``leader.start`` and ``leader.heading`` of ``data`` (the
+    route fixes them) unless they are overridden too.
     """
     out: dict[str, Any] = _deep_copy(data)
+    lead = out.get("leader")
+    if "leader.route" in overrides and isinstance(lead, dict):
+        for key in ("start", "heading"):  # a new route fixes them anew
+            if f"leader.{key}" not in overrides:
+                lead.pop(key, None)
     for dotted, value in overrides.items():
         parts = dotted.split(".")
         node: Any = out

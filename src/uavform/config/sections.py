@@ -7,13 +7,17 @@ between sections in :mod:`uavform.config.scenario`. Nothing here reads files.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Annotated, Any, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
 from uavform.config.memory import SCENARIO_BYTES_PER_UAV, available_memory, human_bytes
+from uavform.config.problems import CrossFieldError, Problem
 from uavform.model.formation import block_offsets, v_offsets
+from uavform.model.route import RouteError, RoutePath
 
 __all__ = [
     "Control",
@@ -58,7 +62,9 @@ class Simulation(_Section):
 
 
 class Leader(_Section):
-    """The virtual leader: start point, heading ``d_f`` and adaptive speed law (eq. 3)."""
+    """The virtual leader: start point, heading ``d_f`` and adaptive speed law (eq. 3); with a
+    ``route`` it flies the path through the waypoints (corners rounded by ``turn_radius``),
+    which fixes ``start`` (the first waypoint) and ``heading`` (the first leg's)."""
 
     start: Vec3 = Field((0.0, 0.0, 20.0), description="p_l(0), m")
     heading: Vec3 = Field((1.0, 0.0, 0.0), description="d_f, unit, horizontal")
@@ -66,6 +72,11 @@ class Leader(_Section):
     lambda_s: float = Field(1.0, ge=0, description="λ_s, sensitivity, 1")
     error_threshold: float = Field(2.0, ge=0, description="E_th, m")
     error_scale: float = Field(10.0, gt=0, description="L, m")
+
+    route: tuple[Vec3, ...] | None = Field(
+        None, description="waypoints, m; the first is the start (None: straight on)"
+    )
+    turn_radius: float = Field(20.0, gt=0, description="radius of the route's corners, m")
 
     @field_validator("heading")
     @classmethod
@@ -75,9 +86,64 @@ class Leader(_Section):
             raise ValueError("must be a non-zero vector")
         if abs(h[2]) > 1e-9 * norm:
             raise ValueError("must be horizontal (z component 0)")
-        if abs(norm - 1.0) <= _UNIT_TOL and h[2] == 0.0:
-            return h
-        return (h[0] / norm, h[1] / norm, 0.0)
+        return _unit(h)
+
+    @field_validator("route", mode="after")
+    @classmethod
+    def _float_points(cls, route: tuple[Vec3, ...] | None) -> tuple[Vec3, ...] | None:
+        if route is None:
+            return None
+        return tuple((float(x), float(y), float(z)) for x, y, z in route)
+
+    @model_validator(mode="after")
+    def _follow_route(self) -> Leader:
+        """With a route: its path, and the start and heading it implies (given ones must
+        agree)."""
+        if self.route is None:
+            return self
+        try:
+            _route_path(self.route, self.turn_radius)
+        except RouteError as e:
+            raise CrossFieldError([(f"leader.{e.field}", e.rule,
+                                    ("leader.route", "leader.turn_radius"))]) from None  # fmt: skip
+        first, second = self.route[0], self.route[1]
+        leg = (second[0] - first[0], second[1] - first[1], 0.0)
+        heading = _unit(leg)
+        problems: list[Problem] = []
+        given = self.model_fields_set
+        if "start" in given and self.start != first:
+            rule = f"must be the route's first waypoint {list(first)} or left out"
+            problems.append(("leader.start", f"{rule} (got {list(self.start)})",
+                             ("leader.start", "leader.route")))  # fmt: skip
+        if "heading" in given and math.dist(self.heading, heading) > 1e-9:
+            rule = f"must be the route's first leg {[round(c, 9) for c in heading]} or left out"
+            problems.append(("leader.heading", f"{rule} (got {list(self.heading)})",
+                             ("leader.heading", "leader.route")))  # fmt: skip
+        if problems:
+            raise CrossFieldError(problems)
+        object.__setattr__(self, "start", first)
+        object.__setattr__(self, "heading", heading)
+        return self
+
+    @property
+    def path(self) -> RoutePath | None:
+        """The route's path (``None`` without a route: straight along ``heading``)."""
+        return None if self.route is None else _route_path(self.route, self.turn_radius)
+
+
+@functools.lru_cache(maxsize=256)
+def _route_path(route: tuple[Vec3, ...], turn_radius: float) -> RoutePath:
+    """The path of a route (built once per route: scenarios are frozen)."""
+    return RoutePath.through(np.array(route), turn_radius)
+
+
+def _unit(h: tuple[float, float, float]) -> tuple[float, float, float]:
+    """``h`` scaled to unit length (kept as it is when already unit, so dump → load is
+    exact)."""
+    norm = math.hypot(*h)
+    if abs(norm - 1.0) <= _UNIT_TOL and h[2] == 0.0:
+        return h
+    return (h[0] / norm, h[1] / norm, 0.0)
 
 
 class Formation(_Section):
@@ -178,6 +244,9 @@ class Control(_Section):
     d_col: float = Field(8.0, gt=0, description="d_col, activation distance, m")
     speed_min: float = Field(10.0, ge=0, description="v_min, m/s")
     speed_max: float = Field(40.0, gt=0, description="v_max, m/s")
+    follower_velocity: Literal["slot", "leader"] = Field(
+        "slot", description="desired velocity on a route: the slot's (rigid body) or v_l's"
+    )
 
 
 class Reference(_Section):

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from uavform.config.batch import BatchParams
 from uavform.model.geometry import offsets_to_world
 from uavform.model.leader import centre_error
+from uavform.model.routes import Course
 from uavform.world.contract import Frame, World
 
 if TYPE_CHECKING:
@@ -78,7 +79,9 @@ class FormationState:
 
     ``k`` the sample index; ``t`` s ``(B,)``; ``position`` m and ``velocity`` m/s
     ``(B, N, 3)``; ``leader_position`` m ``(B, 3)``; ``active`` ``(B, N)``: the real UAVs
-    that still fly (not failed).
+    that still fly (not failed); ``course``: where the leader is along its route — the leader
+    frame at this sample, the tangent, the arc length flown and the turn rate (``None``:
+    straight along the heading, :attr:`Setup.frame`; see :meth:`course_in`).
     """
 
     k: int
@@ -87,6 +90,12 @@ class FormationState:
     velocity: Array
     leader_position: Array
     active: Mask
+    course: Course | None = None
+
+    def course_in(self, setup: Setup) -> Course:
+        """The :attr:`course`, or straight along the heading of ``setup`` when there is
+        none."""
+        return self.course if self.course is not None else Course.straight(*setup.frame)
 
 
 @dataclass(frozen=True)
@@ -95,8 +104,11 @@ class Reference:
 
     ``mode`` χ ``(B,)`` bool (True: single file); ``offset_leader`` the active offsets O(k)
     m, leader frame, ``(B, N, 3)``; ``offset`` the same in the world frame; ``leader_velocity``
-    ``v_l`` m/s ``(B, 3)`` (the engine advances the leader with it); ``centre_error`` ``e_c``
-    m ``(B,)``. The desired position of UAV ``i`` is ``p_l + o_i``.
+    ``v_l`` m/s ``(B, 3)`` (the engine advances the leader with it: straight on, or along its
+    route by ``v_l``'s component along the tangent); ``centre_error`` ``e_c`` m ``(B,)``;
+    ``slot_velocity`` m/s ``(B, N, 3)``: the desired velocity of each UAV where it is not
+    ``v_l`` (a slot that turns with the frame; ``None``: ``v_l`` for all, eq. 8). The desired
+    position of UAV ``i`` is ``p_l + o_i``.
     """
 
     mode: Mask
@@ -104,6 +116,7 @@ class Reference:
     offset: Array
     leader_velocity: Array
     centre_error: Array
+    slot_velocity: Array | None = None
 
 
 @dataclass(frozen=True)
@@ -168,14 +181,16 @@ class Controller(ABC):
 
     def reference(self, state: FormationState) -> Reference:
         """The formation's reference at sample ``state.k``: the default keeps the V-shape
-        and flies the leader along ``d_f`` at ``v_ref`` (no mode switch, no adaptation)."""
+        (in the leader frame of the sample) and flies the leader along its course at
+        ``v_ref`` (no mode switch, no adaptation)."""
         P = self.setup.params
-        o = offsets_to_world(P.v_shape, P.d_f, P.d_r, P.d_u)
+        course = state.course_in(self.setup)
+        o = offsets_to_world(P.v_shape, *course.frame)
         return Reference(
             mode=np.zeros(P.batch, dtype=bool),
             offset_leader=P.v_shape,
             offset=o,
-            leader_velocity=P.v_ref[:, None] * P.d_f,
+            leader_velocity=P.v_ref[:, None] * course.tangent,
             centre_error=active_centre_error(state, o),
         )
 

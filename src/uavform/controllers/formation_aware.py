@@ -45,19 +45,22 @@ class FormationAwareFlag:
         self.k = 0  # the sample the next update is for
 
     def update(
-        self, positions: Array, t: Array, valid: NDArray[np.bool_], leader_flag: NDArray[np.bool_]
-    ) -> NDArray[np.bool_]:
+        self, positions: Array, t: Array, valid: NDArray[np.bool_], leader_flag: NDArray[np.bool_],
+        forward: Array | None = None,
+    ) -> NDArray[np.bool_]:  # fmt: skip
         """The flag at the next sample ``k`` (called once per sample, ``k = 0, 1, …``).
 
         ``positions`` m ``(B, N, 3)``; ``t`` s ``(B,)``; ``valid`` ``(B, M)``: the obstacles
-        valid in the leader's window (eq. 4); ``leader_flag`` (χ of docs/model.md) ``(B,)``. Returns
-        ``(B,)`` bool.
+        valid in the leader's window (eq. 4); ``leader_flag`` (χ of docs/model.md) ``(B,)``;
+        ``forward`` ``(B, 3)`` the leader's ``d_f`` at this sample (``None``: the heading's).
+        Returns ``(B,)`` bool.
         """
         P = self.params
         k, self.k = self.k, self.k + 1
         assert P.variant is not None
         self.flagged |= valid & self.world.mask & leader_flag[:, None]
-        behind = self.world.behind(positions, t, P.d_f, P.variant.release_margin)
+        d_f = P.d_f if forward is None else forward
+        behind = self.world.behind(positions, t, d_f, P.variant.release_margin)
         inside = (behind & self.flagged[:, None, :] & P.uav_mask[:, :, None]).any(axis=(1, 2))
         holding = self.on & ~leader_flag & ~inside
         self.release_step = np.where(

@@ -28,9 +28,11 @@ from uavform.controllers.contract import (
     Setup,
 )
 from uavform.disturbances.layer import DisturbanceLayer
+from uavform.engine.course import advance_leader, course_at
 from uavform.engine.sample import Sample
 from uavform.model.forces import exact_views, tracking_term
 from uavform.model.geometry import min_pair_distance
+from uavform.model.routes import Course
 from uavform.results.accumulator import SampleMeasures, UavReducer, close_pairs
 from uavform.vehicles.contract import Vehicle, VehicleStep
 from uavform.world.contract import World
@@ -74,8 +76,9 @@ class ModelSample:
     the reference it came from, the vehicle's step to ``k + 1``, the tracking term the stall
     measure reads ``(B, N, 3)`` m/s² (``None`` from the compiled model, which computes it when
     it measures), the masks ``active`` and ``present`` ``(B, N)``, the controller's other
-    diagnostics, and what the disturbance layer records (``applied`` and
-    ``wind`` m/s² ``(B, N, 3)``, ``seen_separation`` m ``(B,)``; ``None`` when undisturbed)."""
+    diagnostics, what the disturbance layer records (``applied`` and
+    ``wind`` m/s² ``(B, N, 3)``, ``seen_separation`` m ``(B,)``; ``None`` when undisturbed),
+    and the leader's course at the sample."""
 
     sample: Sample
     obs: Observation | None
@@ -88,6 +91,7 @@ class ModelSample:
     applied: Array | None = None
     wind: Array | None = None
     seen_separation: Array | None = None
+    course: Course | None = None
 
 
 class SampleModel(Protocol):
@@ -134,7 +138,8 @@ def measure_sample(
     if near.size:
         close[near] = close_pairs(p[near], P.d_col[near], present[near])
     pos_err = np.linalg.norm(p - desired, axis=-1)
-    vel_err = np.linalg.norm(v - s.leader_velocity[:, None, :], axis=-1)
+    lead = s.leader_velocity[:, None, :] if s.slot_velocity is None else s.slot_velocity
+    vel_err = np.linalg.norm(v - lead, axis=-1)
     if keep is not None:
         pos_err, vel_err = np.where(keep, pos_err, 0.0), np.where(keep, vel_err, 0.0)
     return reducer.reduce(
@@ -175,21 +180,25 @@ class ReferenceModel:
         """Reset the controller, the vehicle and the disturbances (their random streams
         start again from the scenarios' seeds) for sample 0."""
         self.controller.reset(Setup(scenarios=tuple(scenarios), params=self.P, world=self.world))
+        self.progress = np.zeros(self.P.batch)  # σ_l: every leader at its route's start
         self.vehicle.reset(self.P)
         if self.dist is not None:
             self.dist = DisturbanceLayer(self.P, self.world, self.dist.rec.failed.shape[0])
 
     def sample(self, k: int, p: Array, v: Array, p_l: Array) -> ModelSample:
         """Everything of sample ``k`` from the true state ``p`` m, ``v`` m/s ``(B, N, 3)``
-        and ``p_l`` m ``(B, 3)`` (docs/model.md, "The sample step")."""
+        and ``p_l`` m ``(B, 3)`` (docs/model.md, "The sample step"); the leaders' arc lengths
+        along their routes are the model's own state (:meth:`advance` moves them)."""
         P, world, dist = self.P, self.world, self.dist
         t = k * P.dt
         if dist is None:
             active = present = P.uav_mask
         else:
             active, present = dist.begin(k)
-        ref = self.controller.reference(FormationState(k, t, p, v, p_l, active))
+        course = course_at(P, self.progress)
+        ref = self.controller.reference(FormationState(k, t, p, v, p_l, active, course))
         v_l = ref.leader_velocity
+        slot = ref.slot_velocity
         if dist is None:
             obs = exact_observation(k, t, p, v, p_l, v_l, P.uav_mask, world)
         else:
@@ -199,7 +208,7 @@ class ReferenceModel:
         tracking = diagnostics.pop("tracking", None)
         if tracking is None:
             desired = p_l[:, None, :] + ref.offset
-            tracking = tracking_term(p, v, desired, v_l, P.kp, P.kv)
+            tracking = tracking_term(p, v, desired, v_l if slot is None else slot, P.kp, P.kv)
         u, clearance = cmd.accel, world.clearance(p, t)
         applied = wind = seen = None
         if dist is None:
@@ -221,10 +230,12 @@ class ReferenceModel:
             command=np.asarray(u),
             min_separation=min_pair_distance(p, present),
             clearance=np.asarray(clearance),
+            slot_velocity=slot,
+            progress=course.progress if P.routes is not None else None,
         )
         return ModelSample(
             sample, obs, ref, step, np.asarray(tracking), active, present, diagnostics,
-            applied, wind, seen,
+            applied, wind, seen, course,
         )  # fmt: skip
 
     def with_command(self, p: Array, v: Array, m: ModelSample, command: Array) -> ModelSample:
@@ -265,4 +276,6 @@ class ReferenceModel:
             p_next, v_next = step.position, step.velocity
         else:
             p_next, v_next = self.dist.finish(p, v, step)
-        return p_next, v_next, p_l + m.sample.leader_velocity * self.P.dt[:, None]
+        assert m.course is not None  # sample() made it
+        p_l_next, self.progress = advance_leader(self.P, p_l, m.sample.leader_velocity, m.course)
+        return p_next, v_next, p_l_next

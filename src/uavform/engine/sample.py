@@ -25,7 +25,9 @@ class Sample:
     frame ``(B, N, 3)`` m; ``centre_error`` ``(B,)`` m; ``leader_velocity`` ``(B, 3)`` m/s;
     ``command`` u ``(B, N, 3)`` m/s²; and two measures of the state: ``min_separation``
     ``(B,)`` m (``NaN`` for fewer than two UAVs) and ``clearance`` ``(B, N)`` m (``+inf``
-    without obstacles).
+    without obstacles); on routes, ``slot_velocity`` ``(B, N, 3)`` m/s (each UAV's desired
+    velocity, ``None``: ``v_l``) and ``progress`` ``σ_l`` m ``(B,)`` (``None`` without
+    routes).
     """
 
     mode: NDArray[np.bool_]
@@ -36,3 +38,5 @@ class Sample:
     command: Array
     min_separation: Array
     clearance: Array
+    slot_velocity: Array | None = None
+    progress: Array | None = None

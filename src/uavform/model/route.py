@@ -15,9 +15,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
+
+from uavform.model.routes import Routes
 
 __all__ = ["RouteError", "RoutePath"]
 
@@ -118,84 +121,43 @@ class RoutePath:
             np.array(radius), sigma,
         )  # fmt: skip
 
-    def _piece(self, sigma: Array) -> tuple[NDArray[np.intp], Array]:
-        """Which piece holds each arc length, and how far into it (m)."""
-        k = np.searchsorted(self.start, sigma, side="right") - 1
-        k = np.clip(k, 0, len(self.start) - 1)  # the last piece is a line: it goes on
-        return k, sigma - self.start[k]
+    @cached_property
+    def batch(self) -> Routes:
+        """This route as a batch of one (where it is evaluated)."""
+        return Routes.stack([self])
 
     def position(self, sigma: Array) -> Array:
         """The point at arc length ``sigma`` m ``(…)`` → m ``(…, 3)``; beyond the last
         waypoint, straight on along the last leg (before the start: back along the first)."""
-        sigma = np.asarray(sigma, dtype=np.float64)
-        k, along = self._piece(sigma)
-        r = self.radius[k]
-        arc = r > 0.0
-        angle = along / np.where(arc, r, 1.0)
-        on_arc = self.origin[k] + r[..., None] * (
-            np.cos(angle)[..., None] * self.axis[k] + np.sin(angle)[..., None] * self.across[k]
-        )
-        on_line = self.origin[k] + along[..., None] * self.axis[k]
-        return np.where(arc[..., None], on_arc, on_line)
+        return np.asarray(self.batch.position(np.asarray(sigma, dtype=np.float64)[None])[0])
 
     def tangent(self, sigma: Array) -> Array:
         """The unit tangent at arc length ``sigma`` m ``(…)`` → ``(…, 3)``."""
-        sigma = np.asarray(sigma, dtype=np.float64)
-        k, along = self._piece(sigma)
-        r = self.radius[k]
-        arc = r > 0.0
-        angle = along / np.where(arc, r, 1.0)
-        on_arc = (
-            -np.sin(angle)[..., None] * self.axis[k] + np.cos(angle)[..., None] * self.across[k]
-        )
-        return np.where(arc[..., None], on_arc, self.axis[k])
+        return np.asarray(self.batch.tangent(np.asarray(sigma, dtype=np.float64)[None])[0])
 
     def frame(self, sigma: Array) -> tuple[Array, Array, Array]:
         """The level leader frame ``(d_f, d_r, d_u)`` at arc length ``sigma`` m ``(…)``, each
         ``(…, 3)``: ``d_f`` the tangent's horizontal direction, ``d_u = (0, 0, 1)``,
         ``d_r = d_u × d_f`` (to the left)."""
-        t = self.tangent(sigma)
-        flat = np.hypot(t[..., 0], t[..., 1])
-        d_f = np.stack([t[..., 0] / flat, t[..., 1] / flat, np.zeros_like(flat)], axis=-1)
-        d_u = np.zeros_like(d_f)
-        d_u[..., 2] = 1.0
-        d_r = np.stack([-d_f[..., 1], d_f[..., 0], np.zeros_like(flat)], axis=-1)
-        return d_f, d_r, d_u
+        d_f, d_r, d_u = self.batch.frame(np.asarray(sigma, dtype=np.float64)[None])
+        return d_f[0], d_r[0], d_u[0]
+
+    def turn_rate(self, sigma: Array) -> Array:
+        """``dψ/dσ`` 1/m ``(…)``: the heading's turn per metre, positive to the left (``±1/r``
+        on a level arc, 0 on a line)."""
+        return np.asarray(self.batch.turn_rate(np.asarray(sigma, dtype=np.float64)[None])[0])
 
     def curvature(self, sigma: Array) -> Array:
         """``1/r`` on an arc, 0 on a line, 1/m ``(…)``."""
-        k, _ = self._piece(np.asarray(sigma, dtype=np.float64))
-        r = self.radius[k]
-        return np.where(r > 0.0, 1.0 / np.where(r > 0.0, r, 1.0), 0.0)
+        sigma = np.asarray(sigma, dtype=np.float64)
+        k, _ = self.batch._piece(sigma.reshape(1, -1))
+        r = self.radius[k[0]].reshape(sigma.shape)
+        return np.asarray(np.where(r > 0.0, 1.0 / np.where(r > 0.0, r, 1.0), 0.0))
 
     def project(self, points: Array) -> tuple[Array, Array]:
-        """The nearest point of the path to each of ``points`` m ``(…, 3)``, measured in the
-        horizontal plane (the level frame's): its arc length ``σ`` m and the signed lateral
-        offset ``q`` m of the point from the path there (positive to the left), ``(…)`` each.
-        Past either end the path goes on straight, so every point has a projection. Exact for
-        lines and level arcs; an arc that climbs is measured by its horizontal angle."""
-        pts = np.asarray(points, dtype=np.float64)[..., None, :]  # (…, 1, 3) against pieces
-        ends = np.append(self.start[1:], np.inf)
-        span = ends - self.start  # the last line never ends
-        arc = self.radius > 0.0
-        rel = pts - self.origin
-        # a line: clamp the foot of the perpendicular to the piece
-        along = rel[..., 0] * self.axis[:, 0] + rel[..., 1] * self.axis[:, 1]
-        flat = np.hypot(self.axis[:, 0], self.axis[:, 1])
-        lo = np.where(np.arange(len(span)) == 0, -np.inf, 0.0)
-        t_line = np.clip(along / flat**2, lo, span)
-        # an arc: the angle of the point about the centre, clamped to the arc's sweep
-        x = rel[..., 0] * self.axis[:, 0] + rel[..., 1] * self.axis[:, 1]
-        y = rel[..., 0] * self.across[:, 0] + rel[..., 1] * self.across[:, 1]
-        sweep = np.where(arc, span / np.where(arc, self.radius, 1.0), 0.0)
-        t_arc = np.clip(np.arctan2(y, x), 0.0, sweep) * self.radius
-        t = np.where(arc, t_arc, t_line)
-        sigma = self.start + t
-        foot = self.position(sigma)
-        gap = pts - foot
-        dist = np.hypot(gap[..., 0], gap[..., 1])
-        best = np.argmin(dist, axis=-1)[..., None]
-        sigma = np.take_along_axis(sigma, best, axis=-1)[..., 0]
-        gap = np.take_along_axis(gap, best[..., None], axis=-2)[..., 0, :]
-        _, d_r, _ = self.frame(sigma)
-        return sigma, gap[..., 0] * d_r[..., 0] + gap[..., 1] * d_r[..., 1]
+        """The nearest point of the path to each of ``points`` m ``(…, 3)``, in the
+        horizontal plane: its arc length ``σ`` m and the signed offset ``q`` m from the path
+        there (positive to the left), ``(…)`` each (see :meth:`Routes.project`)."""
+        pts = np.asarray(points, dtype=np.float64)
+        sigma, q = self.batch.project(pts.reshape(1, -1, 3))
+        return sigma.reshape(pts.shape[:-1]), q.reshape(pts.shape[:-1])

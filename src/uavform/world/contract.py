@@ -12,6 +12,7 @@ The controllers see obstacles only through these queries (docs/model.md, "World"
 - :meth:`World.clearance`: the smallest signed distance over the real obstacles, per point;
 - :meth:`World.detection`: which obstacles are *valid* for the restricted-space flag in the
   leader's detection window on the left of the route, and which on the right;
+- :meth:`World.route_detection`: the same along a curved route (a default is given);
 - :meth:`World.behind`: whether points have not yet passed each obstacle's far side along a
   direction (formation-aware detection holds the flag until the formation is through).
 
@@ -24,6 +25,8 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 from numpy.typing import NDArray
+
+from uavform.model.routes import Course
 
 __all__ = ["Frame", "World"]
 
@@ -73,6 +76,17 @@ class World(ABC):
         ``(B, M)`` bool: valid and on the left (right) of the route (for spheres, eq. 4
         with ``q_j > 0``, ``q_j < 0``). An extended obstacle may be on both sides.
         """
+
+    def route_detection(
+        self, leader: Array, t: Array, course: Course, reach: Array, lateral: Array
+    ) -> tuple[Mask, Mask]:
+        """:meth:`detection` along the members' routes: ``R_det`` ahead *along the path* and
+        ``W_det`` aside *from the path* (docs/model.md, "Routes"), for the members with
+        ``course.routes.on``; the others as :meth:`detection`. ``course`` the leader's place
+        on its route. The built-in worlds give the rule exactly; this default looks straight
+        ahead along the tangent at the leader (the rule on a straight leg, not before a
+        turn). Returns ``left``, ``right`` ``(B, M)``."""
+        return self.detection(leader, t, course.frame, reach, lateral)
 
     @abstractmethod
     def behind(self, points: Array, t: Array, direction: Array, margin: Array) -> Mask:

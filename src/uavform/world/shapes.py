@@ -18,6 +18,8 @@ from uavform.config.batch import BatchParams
 from uavform.config.obstacle_batch import ObstacleParams
 from uavform.config.obstacles import SPHERE
 from uavform.config.scenario import Scenario
+from uavform.model.route_detection import route_sides
+from uavform.model.routes import Course
 from uavform.model.shapes import far_side, prism_surface, sphere_surface, window_sides
 from uavform.world.contract import Frame, World
 from uavform.world.spheres import Spheres
@@ -116,6 +118,26 @@ class Shapes(World):
         )  # fmt: skip
         real = self._parts
         return np.any(left & real, axis=2), np.any(right & real, axis=2)
+
+    def route_detection(
+        self, leader: Array, t: Array, course: Course, reach: Array, lateral: Array
+    ) -> tuple[Mask, Mask]:
+        """:meth:`detection` along the routes (:func:`~uavform.model.route_detection.route_sides`)
+        for the members that fly one; ``left``, ``right`` ``(B, M)``."""
+        left, right = self.detection(leader, t, course.frame, reach, lateral)
+        routes = course.routes
+        if routes is None or not self.slots:
+            return left, right
+        ob = self.obstacles
+        b, m, k = ob.radius.shape
+        flat = (ob.centers_at(t).reshape(b, m * k, 3), ob.radius.reshape(b, m * k),
+                ob.half.reshape(b, m * k, 3), ob.axis.reshape(b, m * k, 2))  # fmt: skip
+        on_left, on_right = route_sides(routes, course.progress, flat, reach, lateral)
+        real = self._parts
+        on_left = np.any(on_left.reshape(b, m, k) & real, axis=2)
+        on_right = np.any(on_right.reshape(b, m, k) & real, axis=2)
+        on = routes.on[:, None]
+        return np.where(on, on_left, left), np.where(on, on_right, right)
 
     def behind(self, points: Array, t: Array, direction: Array, margin: Array) -> Mask:
         """Not yet past any part's far side plus ``margin`` along ``direction``:

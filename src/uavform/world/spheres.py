@@ -15,6 +15,8 @@ from numpy.typing import NDArray
 from uavform.config.batch import BatchParams
 from uavform.config.obstacles import SphereObstacle
 from uavform.config.scenario import Scenario
+from uavform.model.route_detection import route_sides
+from uavform.model.routes import Course
 from uavform.world.contract import Frame, World
 
 __all__ = ["Spheres"]
@@ -95,6 +97,25 @@ class Spheres(World):
             & (np.abs(h) < self.radii)
         )
         return np.asarray(valid & (q > 0.0)), np.asarray(valid & (q < 0.0))
+
+    def route_detection(
+        self, leader: Array, t: Array, course: Course, reach: Array, lateral: Array
+    ) -> tuple[Mask, Mask]:
+        """Eq. 4 along the routes of the members that fly one (``s_j``, ``q_j`` the centre's
+        arc length ahead and offset from the path, ``h_j`` its height above the path there,
+        :func:`~uavform.model.route_detection.route_sides`); ``left``, ``right`` ``(B, M)``."""
+        left, right = self.detection(leader, t, course.frame, reach, lateral)
+        routes = course.routes
+        if routes is None or not self.slots:
+            return left, right
+        half = np.zeros((*self.radii.shape, 3))
+        half[..., 2] = self.radii
+        axis = np.zeros((*self.radii.shape, 2))
+        axis[..., 0] = 1.0
+        parts = (self.centers, self.radii, half, axis)
+        on_left, on_right = route_sides(routes, course.progress, parts, reach, lateral, True)
+        on, real = routes.on[:, None], self.mask
+        return np.where(on, on_left & real, left), np.where(on, on_right & real, right)
 
     def behind(self, points: Array, t: Array, direction: Array, margin: Array) -> Mask:
         """``(p_i − c_j)·direction ≤ ρ_j + margin``, ``(B, N, M)``."""
