@@ -25,14 +25,17 @@ RUN_ARRAYS = [
 ]
 
 
-def assert_run_close(a: np.ndarray, b: np.ndarray, what: str) -> None:
+def assert_run_close(a: np.ndarray | None, b: np.ndarray | None, what: str) -> None:
     """Booleans equal; floats within ``RTOL`` of the array's largest finite magnitude, ``NaN``
-    and ``inf`` in the same places.
+    and ``inf`` in the same places; an optional array (``None``) on both sides or neither.
 
     The whole-run loop takes ``exp`` from the C library, which differs from numpy's in the last
     bit now and then; a command that is a near-cancelling sum of such terms (−0.0089 out of
     terms of 10 m/s²) then differs by 1e-12 of itself but by 1e-15 of the terms.
     """
+    if a is None or b is None:
+        assert a is None and b is None, f"{what}: present on one side only"
+        return
     a, b = np.asarray(a), np.asarray(b)
     assert a.shape == b.shape, what
     if a.dtype == bool:

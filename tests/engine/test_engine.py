@@ -39,6 +39,11 @@ ARRAYS = [
 RTOL, ATOL = 1e-9, 1e-9
 
 
+def _arrays(run: Run) -> list[str]:
+    """The recorded arrays of ``run`` (``progress`` only on a route)."""
+    return [n for n in ARRAYS if n != "progress" or run.scenario.leader.route is not None]
+
+
 # -- an independent reference of one sample ----------------------------------------------------
 def _frame(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     d_f = np.array(sc.leader.heading, dtype=float)
@@ -282,7 +287,7 @@ def builtin_run(request: pytest.FixtureRequest, paper_run: Run) -> Run:
 
 def _speed_and_finite(run: Run) -> None:
     sc = run.scenario
-    for name in ARRAYS:
+    for name in _arrays(run):
         assert np.all(np.isfinite(getattr(run, name))), name
     speed = np.linalg.norm(run.velocity, axis=-1)
     assert speed.min() >= sc.control.speed_min * (1 - 1e-12)
@@ -297,7 +302,7 @@ def test_builtin_runs_are_finite_and_inside_speed_bounds(builtin_run: Run) -> No
 def test_builtin_runs_repeat_bit_for_bit(builtin_run: Run) -> None:
     again = uavform.simulate(uavform.load_scenario(builtin_run.scenario.name))
     assert again.scenario == builtin_run.scenario
-    for name in ARRAYS:
+    for name in _arrays(builtin_run):
         a, b = getattr(builtin_run, name), getattr(again, name)
         assert a.dtype == b.dtype and np.array_equal(a, b), name
 
@@ -361,7 +366,7 @@ def test_a_batch_equals_its_members_run_alone() -> None:
     runs = runs_from_recording(run_batch([a, b], backend="numpy"), [a, b])
     for sc, batched in zip((a, b), runs, strict=True):
         alone = uavform.simulate(sc)
-        for name in ARRAYS:
+        for name in _arrays(alone):
             np.testing.assert_allclose(
                 getattr(batched, name), getattr(alone, name), rtol=1e-12, atol=1e-12
             )
@@ -458,7 +463,7 @@ def test_whole_step_from_generated_states_is_bounded_and_finite(
 # -- lossless save / load ----------------------------------------------------------------------
 def _assert_same_run(a: Run, b: Run) -> None:
     assert a.scenario == b.scenario
-    for name in ARRAYS:
+    for name in _arrays(a):
         x, y = getattr(a, name), getattr(b, name)
         assert x.shape == y.shape and x.dtype == y.dtype, name
         assert np.array_equal(x, y), name

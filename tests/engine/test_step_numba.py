@@ -61,8 +61,12 @@ KERNEL_MODULES = (
 )
 
 
-def assert_same(a: np.ndarray, b: np.ndarray, what: str) -> None:
-    """Equal to a relative ``RTOL``, ``NaN`` and ``inf`` in the same places."""
+def assert_same(a: np.ndarray | None, b: np.ndarray | None, what: str) -> None:
+    """Equal to a relative ``RTOL``, ``NaN`` and ``inf`` in the same places (``None``: on
+    both sides)."""
+    if a is None or b is None:
+        assert a is None and b is None, f"{what}: present on one side only"
+        return
     a, b = np.asarray(a), np.asarray(b)
     assert a.shape == b.shape, what
     if a.dtype == bool:

@@ -34,6 +34,7 @@ from uavform.model.forces import exact_views, tracking_term
 from uavform.model.geometry import min_pair_distance
 from uavform.model.routes import Course
 from uavform.results.accumulator import SampleMeasures, UavReducer, close_pairs
+from uavform.results.route_measures import centre_on_route
 from uavform.vehicles.contract import Vehicle, VehicleStep
 from uavform.world.contract import World
 
@@ -130,7 +131,7 @@ def measure_sample(
     ``(p, v, p_l)`` (m, m/s ``(B, N, 3)``; m ``(B, 3)``): ``tracking`` m/s² ``(B, N, 3)``
     is the controller's tracking term (the stall measure); only ``present`` UAVs ``(B, N)``
     make pairs; where ``keep`` ``(B, N)`` is false (a failed UAV) the tracking errors count
-    as 0."""
+    as 0. On routes, the formation centre of the UAVs that fly is placed on the route."""
     p, v, p_l = state
     desired = p_l[:, None, :] + s.offset
     close = np.zeros(P.batch, dtype=np.int64)
@@ -142,7 +143,7 @@ def measure_sample(
     vel_err = np.linalg.norm(v - lead, axis=-1)
     if keep is not None:
         pos_err, vel_err = np.where(keep, pos_err, 0.0), np.where(keep, vel_err, 0.0)
-    return reducer.reduce(
+    measures = reducer.reduce(
         np.linalg.norm(s.command, axis=-1)[None],
         np.linalg.norm(tracking, axis=-1)[None],
         np.linalg.norm(v, axis=-1)[None],
@@ -153,6 +154,14 @@ def measure_sample(
         close[None],
         s.mode[None],
     )
+    if P.routes is None:
+        return measures
+    assert s.progress is not None  # the engine sets it on routes
+    flying = present if keep is None else present & keep
+    count = np.maximum(flying.sum(axis=1), 1)[:, None]
+    centre = np.where(flying[..., None], p, 0.0).sum(axis=1) / count
+    sigma, cross = centre_on_route(P.routes, centre, s.progress, P.det_range)
+    return dataclasses.replace(measures, cross_track=cross[None], centre_progress=sigma[None])
 
 
 class ReferenceModel:

@@ -48,7 +48,8 @@ class Recording:
     is the recording stride; ``metrics`` holds the measures of every sample; ``diagnostics``
     the controller's named diagnostics ``(S, B, …)``; ``disturbance`` the disturbance layer
     of a disturbed batch (else ``None``); ``backend`` the backend that ran (``numpy`` or
-    ``numba``) and ``controller`` the controller's name.
+    ``numba``) and ``controller`` the controller's name; ``progress`` ``(S, B)`` m: each leader's
+    arc length along its route (``None`` when no member flies one).
     """
 
     steps: NDArray[np.int64]
@@ -66,6 +67,7 @@ class Recording:
     diagnostics: dict[str, NDArray[Any]] = field(default_factory=dict)
     backend: str = "numpy"
     controller: str = PAPER_CONTROLLER
+    progress: Array | None = None
 
     @classmethod
     def empty(cls, params: BatchParams, steps: NDArray[np.int64], every: int) -> Recording:
@@ -82,7 +84,10 @@ class Recording:
             leader_velocity=np.empty((S, B, 3)),
             mode=np.empty((S, B), dtype=bool),
             centre_error=np.empty((S, B)),
-            metrics=MetricsAccumulator(params.dt, params.steps_each, params.uav_mask),
+            metrics=MetricsAccumulator(
+                params.dt, params.steps_each, params.uav_mask, params.routes
+            ),
+            progress=None if params.routes is None else np.empty((S, B)),
         )
 
     def keep_diagnostics(self, slot: int, diagnostics: Mapping[str, NDArray[Any]]) -> None:
@@ -140,6 +145,9 @@ def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[R
                 disturbance=None if dist is None else dist.rec.pick(take, b, n),
                 diagnostics=diagnostics,
                 provenance=dict(provenance),
+                progress=None
+                if rec.progress is None or sc.leader.route is None
+                else pick(rec.progress),
             )
         )
     return out

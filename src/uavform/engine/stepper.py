@@ -123,6 +123,8 @@ class Stepper:
         rec.command[i], rec.offset[i] = s.command, s.offset
         rec.leader_position[i], rec.leader_velocity[i] = self.p_l, s.leader_velocity
         rec.mode[i], rec.centre_error[i] = s.mode, s.centre_error
+        if rec.progress is not None:
+            rec.progress[i] = s.progress
         if m.diagnostics:
             rec.keep_diagnostics(i, m.diagnostics)
         dist = rec.disturbance

@@ -5,7 +5,9 @@ Contract: pure functions, batch axis first, SI units. :func:`route_sides` maps e
 core corners onto its member's route (:meth:`~uavform.model.routes.Routes.project`: arc length
 ahead of the leader, signed offset to the left of the path), measures the part's height from
 the path's altitude there, and applies the same clip as the straight rule
-(:func:`~uavform.model.shapes.core_sides`). On a straight level route the route coordinates
+(:func:`~uavform.model.shapes.core_sides`). Points are projected onto the stretch of the route
+from ``R_det`` behind the leader to ``2 R_det`` ahead, so that a loop's other laps do not
+stand in for the lap at hand. On a straight level route the route coordinates
 are the leader frame's, so the rule is eq. 4 (point cores) and its extension (other shapes).
 """
 
@@ -50,7 +52,8 @@ def route_sides(
             cy = center[..., 1] + sa * half[..., 0] * uy + sw * half[..., 1] * ux
             corners.append(np.stack([cx, cy, center[..., 2]], axis=-1))
         points = np.concatenate([center, *corners], axis=1)  # (B, 5X, 3)
-    sigma, q = routes.project(points)
+    window = (progress - reach, progress + 2.0 * reach)  # the stretch at hand, not a later lap
+    sigma, q = routes.project(points, window)
     ahead = sigma - progress[:, None]
     if point_cores:
         vs, vq = [ahead] * 4, [q] * 4

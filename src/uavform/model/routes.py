@@ -165,13 +165,17 @@ class Routes:
         t = self.tangent(sigma)
         return Course(level_frame(t), t, sigma, self.turn_rate(sigma), self)
 
-    def project(self, points: Array) -> tuple[Array, Array]:
+    def project(
+        self, points: Array, window: tuple[Array, Array] | None = None
+    ) -> tuple[Array, Array]:
         """The nearest point of each member's path to its ``points`` m ``(B, X, 3)``, measured
         in the horizontal plane (the level frame's): its arc length ``σ`` m and the signed
         offset ``q`` m of the point from the path there (positive to the left), ``(B, X)``
         each. Past either end the path goes on straight, so every point has a projection.
         Exact for lines and level arcs; an arc that climbs is measured by its horizontal
-        angle."""
+        angle. ``window = (lo, hi)`` m ``(B,)``: only the pieces that reach into the arc
+        lengths ``[lo, hi]`` are candidates (so that a route that comes back past the same
+        place — a loop flown twice — is measured on the stretch at hand)."""
         pts = np.asarray(points, dtype=np.float64)[:, :, None, :]  # (B, X, 1, 3) vs pieces
         b, p = self.start.shape
         index = np.arange(p)
@@ -192,6 +196,10 @@ class Routes:
         t_arc = np.clip(np.arctan2(y, along), 0.0, sweep) * self.radius[:, None]
         sigma = start[:, None] + np.where(arc[:, None], t_arc, t_line)  # (B, X, P)
         gap = pts - self.position(sigma)
+        if window is not None:
+            lo_w, hi_w = window
+            end = np.where(real, start + span, -np.inf)
+            real = real & (start <= hi_w[:, None]) & (end >= lo_w[:, None])
         dist = np.where(real[:, None], np.hypot(gap[..., 0], gap[..., 1]), np.inf)
         best = np.argmin(dist, axis=-1)[..., None]
         sigma = np.take_along_axis(sigma, best, axis=-1)[..., 0]

@@ -14,6 +14,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from uavform.model.routes import Routes
+from uavform.results.route_measures import RouteMeasures
+
 __all__ = [
     "CHATTER_GAP",
     "SETTLE_TOL",
@@ -60,7 +63,10 @@ class SampleMeasures:
     ``pos_err_max`` m and ``vel_err_max`` m/s; ``clearance_min`` m (``+inf`` without
     obstacles); ``contacts`` UAVs with clearance ≤ 0; ``min_separation`` m (``NaN`` for fewer
     than two UAVs); ``violations`` UAV pairs closer than ``d_col``; ``stalls`` stall episodes
-    that reach :data:`STALL_DURATION` at this sample; ``mode`` χ.
+    that reach :data:`STALL_DURATION` at this sample; ``mode`` χ; on routes,
+    ``cross_track`` m and ``centre_progress`` m: the formation centre's distance from the route
+    and its arc length along it (:func:`~uavform.results.route_measures.centre_on_route`;
+    ``None`` without routes).
     """
 
     accel_sum: Array
@@ -75,6 +81,8 @@ class SampleMeasures:
     violations: NDArray[np.int64]
     stalls: NDArray[np.int64]
     mode: NDArray[np.bool_]
+    cross_track: Array | None = None
+    centre_progress: Array | None = None
 
 
 def stall_samples(dt: Array) -> NDArray[np.int64]:
@@ -167,13 +175,16 @@ class MetricsAccumulator:
     per-sample loop (one chunk per sample) and the compiled whole-run kernel (one chunk of
     per-sample reductions), so a run that records nothing still gets measures computed from
     every sample. ``dt`` ``(B,)`` s; ``steps_each`` ``(B,)`` the last sample index ``K_b`` of
-    each member; ``uav_mask`` ``(B, N)`` marks real UAVs.
+    each member; ``uav_mask`` ``(B, N)`` marks real UAVs; ``routes``: the members' routes,
+    whose measures are added (``None``: no member flies one).
     """
 
     def __init__(
-        self, dt: Array, steps_each: NDArray[np.int64], uav_mask: NDArray[np.bool_]
-    ) -> None:
+        self, dt: Array, steps_each: NDArray[np.int64], uav_mask: NDArray[np.bool_],
+        routes: Routes | None = None,
+    ) -> None:  # fmt: skip
         b = len(dt)
+        self.route = None if routes is None else RouteMeasures(routes, dt, steps_each)
         self.dt, self.steps_each, self.uav_mask = dt, steps_each, uav_mask
         self.count = uav_mask.sum(axis=1)
         self.accel_sum = np.zeros(b)
@@ -267,6 +278,9 @@ class MetricsAccumulator:
             self.sep["last"][b] = m.min_separation[row, b]
             self.pos_final[b] = m.pos_err_max[row, b]
         self.modes(k, np.where(live, m.mode, False), live, m.pos_err_max < SETTLE_TOL)
+        if self.route is not None:
+            assert m.cross_track is not None and m.centre_progress is not None
+            self.route.update(k0, m.cross_track, m.centre_progress)
 
     def modes(
         self,
@@ -383,4 +397,5 @@ class MetricsAccumulator:
             "steps": kb,
             "dt": dt,
             "duration": kb * dt,
+            **(self.route.result(b) if self.route is not None else {}),
         }

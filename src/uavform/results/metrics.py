@@ -9,15 +9,19 @@ obstacles). The series are :mod:`uavform.results.series`, the accumulation
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from uavform.model.forces import tracking_term
+from uavform.model.routes import Routes
 from uavform.results.accumulator import MetricsAccumulator, UavReducer, close_pairs
+from uavform.results.route_measures import centre_on_route
 from uavform.results.series import (
     clearance_series,
+    desired_velocity,
     position_errors,
     separation_series,
     velocity_errors,
@@ -71,10 +75,14 @@ def compute_metrics(run: Run) -> dict[str, Any]:
         raise ValueError("compute_metrics needs every sample; this run recorded fewer")
     dt = np.array([sc.simulation.dt])
     mask = np.ones((1, run.count), dtype=bool)
-    acc = MetricsAccumulator(dt, np.array([sc.steps], dtype=np.int64), mask)
+    path = sc.leader.path
+    if path is not None and run.progress is None:
+        raise ValueError("compute_metrics needs the leader's progress along the route")
+    routes = None if path is None else path.batch
+    acc = MetricsAccumulator(dt, np.array([sc.steps], dtype=np.int64), mask, routes)
     ctl = sc.control
     tracking = tracking_term(
-        run.position, run.velocity, run.desired_position, run.leader_velocity,
+        run.position, run.velocity, run.desired_position, desired_velocity(run),
         np.full(len(run.t), ctl.kp), np.full(len(run.t), ctl.kv),
     )  # fmt: skip
     d_col = np.full(len(run.t), ctl.d_col)
@@ -93,6 +101,14 @@ def compute_metrics(run: Run) -> dict[str, Any]:
         close[:, None],
         run.mode[:, None],
     )
+    if path is not None and run.progress is not None:
+        k = len(run.t)
+        sigma, cross = centre_on_route(
+            Routes.stack([path] * k), run.position.mean(axis=1), run.progress,
+            np.full(k, sc.detection.range),
+        )  # fmt: skip
+        measures = dataclasses.replace(measures, cross_track=cross[:, None],
+                                       centre_progress=sigma[:, None])  # fmt: skip
     acc.update(0, measures)
     out = acc.result(0)
     out["duration"] = sc.simulation.duration

@@ -65,6 +65,8 @@ class Run:
         provenance: what produced the run (uavform version, source revision, backend,
             controller; see :mod:`uavform.results.provenance`), written into ``metrics.json`` under
             ``provenance``; ``None`` when unknown (a run built by hand, an older folder).
+        progress: on a route, the leader's arc length along it ``σ_l(k)``, m, ``(K+1,)``
+            (``None`` without a route); the Parquet column ``sigma``.
     """
 
     scenario: Scenario
@@ -82,6 +84,7 @@ class Run:
     disturbance: DisturbanceTrace | None = None
     diagnostics: dict[str, NDArray[Any]] = field(default_factory=dict)
     provenance: dict[str, Any] | None = None
+    progress: Array | None = None
 
     def __post_init__(self) -> None:
         if self.step is None:
@@ -142,6 +145,9 @@ class Run:
         if self.disturbance is not None:  # extra columns, only when present
             cols.update(self.disturbance.columns())
             order += TRACE_COLUMNS
+        if self.progress is not None:
+            cols["sigma"] = rep(self.progress)
+            order += ("sigma",)
         table = {name: cols[name] for name in order}
         table.update(_diagnostic_columns(self.diagnostics, n))
         return pa.table(table)
@@ -187,6 +193,11 @@ class Run:
             disturbance=_trace(table, n_t, n),
             diagnostics=_diagnostics(table, n_t, n),
             provenance=provenance,
+            progress=(
+                np.ascontiguousarray(table.column("sigma").to_numpy()[::n], dtype=np.float64)
+                if "sigma" in table.column_names
+                else None
+            ),
         )
 
 

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from uavform.config.obstacle_batch import ObstacleParams
 from uavform.model.geometry import min_pair_distance
+from uavform.model.routes import Course, slot_velocity
 from uavform.world.shapes import Shapes
 from uavform.world.spheres import Spheres
 
@@ -25,6 +26,7 @@ __all__ = [
     "LARGE_FORMATION",
     "clearance_of",
     "clearance_series",
+    "desired_velocity",
     "mode_windows",
     "position_errors",
     "separation_of",
@@ -41,9 +43,26 @@ def position_errors(run: Run) -> Array:
     return np.asarray(np.linalg.norm(run.position - run.desired_position, axis=-1))
 
 
+def desired_velocity(run: Run) -> Array:
+    """Each UAV's desired velocity, m/s, ``(K+1, N, 3)``: ``v_l(k)`` (eq. 8), or on a route
+    with ``control.follower_velocity = "slot"`` its slot's rigid-body velocity
+    ``v_l + ω × o_i`` (docs/model.md, "Routes")."""
+    lead = np.broadcast_to(run.leader_velocity[:, None, :], run.velocity.shape)
+    path, sigma = run.scenario.leader.path, run.progress
+    if path is None or sigma is None or run.scenario.control.follower_velocity != "slot":
+        return np.asarray(lead)
+    tangent = path.tangent(sigma)
+    speed = np.einsum("ki,ki->k", run.leader_velocity, tangent)
+    course = Course(path.frame(sigma), tangent, sigma, path.turn_rate(sigma))
+    slot = slot_velocity(course, np.ones(len(sigma), dtype=bool), speed, run.leader_velocity,
+                         run.offset)  # fmt: skip
+    assert slot is not None
+    return slot
+
+
 def velocity_errors(run: Run) -> Array:
-    """``‖v_i(k) − v_l(k)‖``, m/s, shape ``(K+1, N)``."""
-    return np.asarray(np.linalg.norm(run.velocity - run.leader_velocity[:, None, :], axis=-1))
+    """``‖v_i(k) − v_i^d(k)‖`` (:func:`desired_velocity`), m/s, shape ``(K+1, N)``."""
+    return np.asarray(np.linalg.norm(run.velocity - desired_velocity(run), axis=-1))
 
 
 #: Above this many UAVs the per-sample measures of a recorded run look for near pairs in a

@@ -29,6 +29,7 @@ from typing import Any
 from uavform.disturbances.record import DISTURBANCE_METRICS
 from uavform.results.metrics import METRIC_DESCRIPTIONS
 from uavform.results.provenance import PROVENANCE_KEYS
+from uavform.results.route_measures import ROUTE_METRICS
 
 __all__ = [
     "LIST_METRICS",
@@ -41,8 +42,9 @@ __all__ = [
 ]
 
 #: Metric columns of ``runs``, in the order of :data:`METRIC_DESCRIPTIONS`, then those a
-#: disturbed run adds (``NULL`` for a run without ``[disturbances]``).
-_DESCRIPTIONS = {**METRIC_DESCRIPTIONS, **DISTURBANCE_METRICS}
+#: disturbed run adds (``NULL`` for a run without ``[disturbances]``) and those a run on a
+#: route adds (``NULL`` without a route).
+_DESCRIPTIONS = {**METRIC_DESCRIPTIONS, **DISTURBANCE_METRICS, **ROUTE_METRICS}
 METRIC_COLUMNS: tuple[str, ...] = tuple(_DESCRIPTIONS)
 
 #: Metrics whose values are lists; stored as JSON text.
