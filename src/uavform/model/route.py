@@ -98,6 +98,8 @@ class RoutePath:
         for i in range(len(units)):
             a = pts[i] + cut[i] * units[i]
             straight = lengths[i] - cut[i] - cut[i + 1]
+            if straight < 1e-12 * lengths[i]:  # the arcs meet: no line between them (rounding)
+                straight = 0.0
             start.append(sigma)
             origin.append(a)
             axis.append(units[i])

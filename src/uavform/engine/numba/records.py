@@ -24,7 +24,7 @@ from uavform.engine.numba.neighbours import Grid
 from uavform.engine.numba.obstacle_tree import Tree, obstacle_tree
 from uavform.engine.numba.obstacles import FIELDS
 from uavform.engine.numba.terms import borrowed, jit
-from uavform.model.geometry import offsets_to_world
+from uavform.engine.state import initial_state
 from uavform.results.accumulator import MetricsAccumulator, stall_samples
 
 __all__ = [
@@ -326,18 +326,10 @@ def make_work(P: BatchParams, reach: Array, md: Model) -> Work:
 
 
 def start_state(P: BatchParams) -> State:
-    """The initial state of docs/model.md: ``p_i(0) = p_l(0) + o_i^V``, ``v_i(0) = v_ref d_f``."""
-    B, N = P.batch, P.count
-    p = P.start[:, None, :] + offsets_to_world(P.v_shape, P.d_f, P.d_r, P.d_u)
-    v = np.broadcast_to(P.v_ref[:, None, None] * P.d_f[:, None, :], (B, N, 3))
-    # C-ordered copies: a broadcast view copies into odd strides, which numba types as layout
-    # "A" (slower indexing, and another compilation of every kernel)
-    return State(
-        np.array(p, dtype=np.float64, order="C"),
-        np.array(v, dtype=np.float64, order="C"),
-        _f64(P.start).copy(),
-        _f64(P.v_shape).copy(),
-    )
+    """The initial state of docs/model.md ("State"), as :func:`uavform.engine.state.initial_state`
+    gives it to every backend, and ``O(−1) = O_V``."""
+    p, v, p_l = initial_state(P)
+    return State(p, v, p_l, _f64(P.v_shape).copy())
 
 
 # -- inside the compiled entry points: the records as borrowed views ----------------------------
