@@ -16,6 +16,7 @@ from uavform.config.scenario import Scenario, dump_scenario, load_scenario
 from uavform.output.folder import write_run_folder
 from uavform.results.load import load_run
 from uavform.results.metrics import compute_metrics
+from uavform.results.route_measures import ROUTE_METRICS
 from uavform.results.run import Run
 
 R = 150.0  # the circle's radius, m
@@ -177,3 +178,10 @@ def test_route_runs_save_and_load(orbit_run: Run, tmp_path: Path) -> None:
     assert back.progress is not None
     np.testing.assert_array_equal(back.progress, orbit_run.progress)
     assert dump_scenario(back.scenario) == dump_scenario(orbit_run.scenario)
+
+
+def test_a_straight_scenario_has_no_route_measures() -> None:
+    run = uavform.simulate(load_scenario("paper", {"simulation.duration": 2.0}), backend="numpy")
+    assert run.progress is None
+    assert not set(ROUTE_METRICS) & set(run.metrics())
+    assert "sigma" not in run.to_table().column_names
