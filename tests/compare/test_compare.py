@@ -157,4 +157,6 @@ def test_variants_that_cannot_fly_a_world_are_left_out_or_refused(
     assert "note: cbf left out" in capsys.readouterr().err
     data = json.loads(Path("runs/compare-walls/comparison.json").read_text())
     names = [v["name"] for v in data["variants"]]
-    assert "cbf" not in names and names[0] == "paper" and len(names) == len(VARIANTS) - 1
+    # cbf cannot fly walls, leader-velocity needs a route: both left out, the rest flown
+    assert "cbf" not in names and names[0] == "paper" and len(names) == len(VARIANTS) - 2
+    assert "leader-velocity" not in names

@@ -44,13 +44,16 @@ ACCEL_2G = 2 * 9.80665
 
 @dataclass(frozen=True)
 class Variant:
-    """A named variant: what it tests, the overrides (dotted key → value) it applies and the
-    controller it flies (``None``: the built-in one the scenario describes)."""
+    """A named variant: what it tests, the overrides (dotted key → value) it applies, the
+    controller it flies (``None``: the built-in one the scenario describes) and whether it
+    needs a ``[leader] route`` to differ from the paper's."""
 
     name: str
     summary: str
     overrides: Mapping[str, Any]
     controller: ControllerSpec | None = None
+    #: Only meaningful on a route (left out of the default list elsewhere).
+    needs_route: bool = False
 
 
 def user_variant(spec: ControllerSpec, taken: Sequence[str] = ()) -> Variant:
@@ -94,6 +97,12 @@ VARIANTS: dict[str, Variant] = {
             "CBF-QP filter on the tracking command instead of APF (δ = 1 m, d_s = d_col)",
             {"controller.safety_filter": "cbf"},
         ),
+        Variant(
+            "leader-velocity",
+            "on a route, followers track v_l (eq. 8) instead of their slot's velocity",
+            {"control.follower_velocity": "leader"},
+            needs_route=True,
+        ),
     )
 }
 
@@ -114,6 +123,8 @@ COMPARE_METRICS: tuple[str, ...] = (
     "stalls",
     "speed_min",
     "speed_max",
+    "cross_track_max",
+    "route_time",
 )
 
 Progress = Callable[[int, int], None]
@@ -156,6 +167,8 @@ def variant_scenario(scenario: Scenario, variant: Variant | str) -> Scenario:
 def variant_problem(scenario: Scenario, variant: Variant | str) -> str | None:
     """Why ``variant`` cannot run on ``scenario`` (the first refusal of its options, such as
     the CBF filter on a world of boxes), or ``None`` when it can."""
+    if resolve_variant(variant).needs_route and scenario.leader.route is None:
+        return "needs a [leader] route (on a straight line it is the paper's controller)"
     try:
         variant_scenario(scenario, variant)
     except ScenarioError as exc:
