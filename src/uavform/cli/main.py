@@ -42,6 +42,7 @@ from uavform.output.folder import (
 from uavform.replay import REPLAY_FILE, ReplayError, write_replay
 from uavform.results.load import load_run
 from uavform.results.metrics import METRIC_DESCRIPTIONS
+from uavform.results.route_measures import ROUTE_METRICS
 from uavform.results.run import Run, RunFolderError
 
 __all__ = ["app", "main"]
@@ -232,6 +233,9 @@ def run(
     for key in _SUMMARY:
         name, unit = METRIC_DESCRIPTIONS[key]
         table.add_row(name, _fmt(metrics[key]), unit)
+    for key, (name, unit) in ROUTE_METRICS.items():  # a run on a route
+        if key in metrics:
+            table.add_row(name, _fmt(metrics[key]), unit)
     console = Console(highlight=False)
     console.print(table)
     page = f", replay: {folder / REPLAY_FILE}" if (folder / REPLAY_FILE).is_file() else ""
