@@ -185,3 +185,21 @@ def test_a_straight_scenario_has_no_route_measures() -> None:
     assert run.progress is None
     assert not set(ROUTE_METRICS) & set(run.metrics())
     assert "sigma" not in run.to_table().column_names
+
+
+def test_a_climb_keeps_the_formation_level_and_lifts_it_with_the_leader() -> None:
+    """A leg climbing 60 m over 800 m: the leader's velocity climbs at the leg's slope, the
+    offsets stay level (no vertical part), and every UAV climbs with its slot."""
+    sc = load_scenario("paper", {
+        "leader.route": [[0.0, 0.0, 20.0], [800.0, 0.0, 80.0]], "obstacles": [],
+        "simulation.duration": 20.0,
+    })  # fmt: skip
+    run = uavform.simulate(sc, backend="numpy")
+    slope = 60.0 / math.hypot(800.0, 60.0)
+    speed = np.linalg.norm(run.leader_velocity, axis=-1)
+    np.testing.assert_allclose(run.leader_velocity[:, 2], speed * slope, rtol=1e-12)
+    np.testing.assert_allclose(run.offset[..., 2], 0.0, atol=0.0)
+    np.testing.assert_allclose(run.leader_position[:, 2], 20.0 + run.progress * slope,
+                               rtol=1e-12)  # fmt: skip
+    err = np.abs(run.position[..., 2] - run.desired_position[..., 2])
+    assert err.max() < 0.05
