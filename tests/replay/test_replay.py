@@ -157,6 +157,39 @@ def test_data_carries_every_shape_and_the_clearance_of_moving_obstacles() -> Non
     json.dumps(data, allow_nan=False)
 
 
+# the corner of tests/figures/test_route_figures.py: the x axis to (70, 0), a quarter circle of
+# 30 m about (70, 30), then x = 100 from (100, 30) on, past the last waypoint (100, 100)
+CORNER = [[0.0, 0.0, 20.0], [100.0, 0.0, 20.0], [100.0, 100.0, 20.0]]
+
+
+def test_a_route_is_carried_as_vertices_on_its_path(tmp_path: Path) -> None:
+    overrides = {"leader.route": CORNER, "leader.turn_radius": 30.0, "obstacles": [],
+                 "simulation.duration": 12.0}  # fmt: skip
+    run = simulate(load_scenario("paper", overrides), backend="numpy")
+    data = replay_data(run, metrics={})
+    route = data["route"]
+    assert route["waypoints"] == CORNER
+    pts = np.array(route["path"])
+    x, y, z = pts.T
+    arc = (x > 70.0) & (y < 30.0)
+    assert arc.sum() >= 44  # 90° at 2° at most between vertices
+    assert np.hypot(x[arc] - 70.0, y[arc] - 30.0) == pytest.approx(np.full(arc.sum(), 30.0),
+                                                                   abs=1e-3)  # fmt: skip
+    assert np.abs(y[x < 70.0]).max() <= 5e-4 and np.abs(x[y > 30.0] - 100.0).max() <= 5e-4
+    assert z == pytest.approx(np.full(len(z), 20.0))
+    assert pts[0] == pytest.approx(CORNER[0]) and (np.diff(y) >= 0).all()
+    assert pts[-1] == pytest.approx(run.leader_position[-1], abs=2e-3)  # on past y = 100
+    assert data["bounds"]["hi"][1] >= pts[-1, 1]
+    json.dumps(data, allow_nan=False)
+    # the run folder keeps the route: ``uavform replay`` of it carries the same one
+    write_run_folder(run, tmp_path / "r", figures=False, replay=False)
+    assert replay_data(load_run(tmp_path / "r"), metrics={})["route"] == route
+
+
+def test_without_a_route_the_data_has_no_route_key(paper_run) -> None:  # type: ignore[no-untyped-def]
+    assert "route" not in replay_data(paper_run, metrics={})
+
+
 def test_a_run_without_samples_cannot_be_replayed() -> None:
     run = simulate(load_scenario("open-field", {"simulation.duration": 1.0}), metrics_only=True)
     with pytest.raises(ValueError, match="no samples"):

@@ -371,3 +371,64 @@ def test_a_world_of_every_shape_is_drawn_and_the_crossing_one_moves(
     assert back[:5] == still[:5] and back[5] != still[5]  # only the crossing one moved
     p.screenshot("every-shape-whole")
     p.assert_clean()
+
+
+ROUTE_COLOR_RGB = "rgb(184, 134, 11)"  # uavform.figures.route.ROUTE_COLOR, #b8860b
+_ROUTE_TRACES = """(id) => document.getElementById(id).data
+  .filter((t) => t.name === 'route' || t.name === 'route waypoints')
+  .map((t) => ({ name: t.name, x: t.x, y: t.y, z: t.z || null,
+    dash: t.line ? t.line.dash : null }))"""
+
+
+def _route_pixels(shot: Path, box: dict[str, float]) -> int:
+    """Pixels of the route's colour (±10 per channel) inside ``box`` of a screenshot."""
+    from PIL import Image
+
+    corners = (box["x"], box["y"], box["x"] + box["width"], box["y"] + box["height"])
+    with Image.open(shot) as im:
+        crop = np.asarray(im.convert("RGB").crop(tuple(int(c) for c in corners)), dtype=int)
+    return int((np.abs(crop - np.array([184, 134, 11])).max(axis=-1) <= 10).sum())
+
+
+def test_a_route_is_drawn_in_both_views_and_none_without_one(
+    open_page: Any, tmp_path: Path
+) -> None:
+    corner = [[0.0, 0.0, 20.0], [100.0, 0.0, 20.0], [100.0, 100.0, 20.0]]
+    sc = load_scenario("paper", {"leader.route": corner, "leader.turn_radius": 30.0,
+                                 "obstacles": [], "simulation.duration": 8.0})  # fmt: skip
+    run = simulate(sc, backend="numpy")
+    p = open_page(write_replay(run, tmp_path / "route" / "replay.html", metrics={}))
+    data = json.loads(p.page.inner_text("#replay-data"))
+    path = np.array(data["route"]["path"])
+    for view in ("view-top", "view-3d"):
+        line, marks = p.page.evaluate(_ROUTE_TRACES, view)
+        assert line["name"] == "route" and line["dash"] == "dash"
+        assert np.column_stack([line["x"], line["y"]]) == pytest.approx(path[:, :2])
+        assert marks["x"] == [0.0, 100.0, 100.0] and marks["y"] == [0.0, 0.0, 100.0]
+        if view == "view-3d":
+            assert line["z"] == pytest.approx(path[:, 2].tolist())
+    # the top view (SVG) renders it: a dashed path in the route's colour
+    style = p.page.eval_on_selector_all(
+        "#view-top .scatterlayer .trace path.js-line",
+        "els => els.filter((e) => e.getAttribute('d')).map((e) => [e.style.stroke,"
+        " e.style.strokeDasharray])",
+    )
+    assert any(stroke == ROUTE_COLOR_RGB and dash for stroke, dash in style)
+    assert "route (◇ waypoints)" in p.text("#legend")
+    p.page.uncheck("#follow")  # the whole run: every waypoint in view
+    p.page.wait_for_selector("#views[data-drawing='0']", timeout=30_000)
+    shot = p.screenshot("route-corner")
+    for view in ("#view-top", "#view-3d"):
+        assert _route_pixels(shot, p.page.locator(view).bounding_box()) > 50
+    p.assert_clean()
+    # a page without a route (its data has no "route" key) draws none
+    plain = simulate(load_scenario("paper", {"simulation.duration": 2.0}), backend="numpy")
+    q = open_page(write_replay(plain, tmp_path / "plain" / "replay.html", metrics={}))
+    assert "route" not in json.loads(q.page.inner_text("#replay-data"))
+    for view in ("view-top", "view-3d"):
+        assert q.page.evaluate(_ROUTE_TRACES, view) == []
+    assert "route" not in q.text("#legend")
+    shot = q.screenshot("route-none")
+    for view in ("#view-top", "#view-3d"):
+        assert _route_pixels(shot, q.page.locator(view).bounding_box()) == 0
+    q.assert_clean()

@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 from uavform.compare.variants import VariantResult
 from uavform.figures import style as ps
 from uavform.figures.obstacles import draw_motion, draw_outlines
+from uavform.figures.route import draw_route
 from uavform.results.series import clearance_series, position_errors, separation_series
 
 __all__ = [
@@ -71,7 +72,8 @@ def _series_plot(
 
 def plot_compare_trajectories(results: Sequence[VariantResult], ax: Axes | None = None) -> Axes:
     """Horizontal-plane paths (x–y, m) of every UAV, one colour and dash pattern per variant,
-    with the obstacle outlines of the first variant's scenario. Returns the Axes."""
+    with the obstacle outlines and the route (when it has one) of the first variant's
+    scenario. Returns the Axes."""
     first = results[0].run
     lo, hi = ps.data_extent(first, [0, 1])
     for r in results[1:]:
@@ -82,6 +84,7 @@ def plot_compare_trajectories(results: Sequence[VariantResult], ax: Axes | None 
     ax = ps.new_axes(ax, (13.0, float(np.clip(10.5 / ratio + 1.6, 3.5, 8.0))))
     draw_outlines(ax, first.scenario)
     draw_motion(ax, first.scenario, float(first.t[-1]))
+    draw_route(ax, first.scenario, first.leader_position)
     for r, style in zip(results, variant_styles(len(results)), strict=True):
         for i in range(r.run.count):
             p = r.run.position[:, i]

@@ -4,9 +4,10 @@ Contract: :func:`write_animation` draws the run frame by frame with a
 :class:`~matplotlib.animation.FuncAnimation` on its own :class:`~matplotlib.figure.Figure`
 (no pyplot, nothing global is changed) and saves it. Frames are taken every ``speed / fps``
 simulated seconds from the first sample, and the last sample is always the last frame
-(:func:`animation_times`); each shows the obstacles, fading trails, the UAVs, their desired
-positions, the leader, the time, the formation mode and the live minimum separation and
-clearance. ``view="top"`` draws the x–y plane, ``"3d"`` a 3-D box; both at equal scale.
+(:func:`animation_times`); each shows the obstacles, the route when there is one (drawn
+once), fading trails, the UAVs, their desired positions, the leader, the time, the formation
+mode and the live minimum separation and clearance. ``view="top"`` draws the x–y plane,
+``"3d"`` a 3-D box; both at equal scale.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from numpy.typing import NDArray
 from uavform.figures import style as ps
 from uavform.figures.obstacles import draw_outlines, draw_solids
 from uavform.figures.outlines import is_moving, parts_extent
+from uavform.figures.route import draw_route
 from uavform.results.series import clearance_of, mode_windows, separation_of
 
 if TYPE_CHECKING:
@@ -140,6 +142,14 @@ class _Scene:
             if not self.follow:  # the obstacles at rest, once; the moving ones every frame
                 still = [ob for ob in run.scenario.obstacles if not is_moving(ob)]
                 draw_solids(ax, still, resolution=20)
+            # Following, the route is cut to the window every frame (3-D lines are not
+            # clipped): vertices every 1/40 of the window, so the cut ends near its walls.
+            step = self.half / 40 if self.follow else None
+            self.route = [
+                (art, np.array(art.get_data_3d()))
+                for art in draw_route(ax, run.scenario, run.leader_position, dims=3,
+                                      label=False, step=step)
+            ]  # fmt: skip
             self.trails = Line3DCollection([], linewidths=1.6)
             ax.add_collection(self.trails)
             groups = [[i] for i in range(run.count)] if run.count <= _SMALL else [None]
@@ -159,6 +169,7 @@ class _Scene:
             ax.view_init(elev=30, azim=-125)
         else:
             drawn = draw_outlines(ax, run.scenario, label=False)
+            draw_route(ax, run.scenario, run.leader_position, label=False)
             self.moving = [
                 (art, np.asarray(ob.velocity))
                 for ob, art in zip(run.scenario.obstacles, drawn, strict=True)
@@ -259,6 +270,10 @@ class _Scene:
                 line.set_data_3d(p[:, 0], p[:, 1], p[:, 2])
             self.goal.set_data_3d(goal[:, 0], goal[:, 1], goal[:, 2])
             self.leader.set_data_3d([lead[0]], [lead[1]], [lead[2]])
+            if self.follow:
+                for art, xyz in self.route:
+                    outside = (np.abs(xyz[:2].T - mid) > self.half).any(axis=1)
+                    art.set_data_3d(*np.where(outside, np.nan, xyz))
             if self.follow or self.speeds.any():
                 self._solids(mid if self.follow else None, float(run.t[k]))
         else:

@@ -22,6 +22,7 @@ from matplotlib.ticker import MaxNLocator
 from uavform.figures import obstacles as obs
 from uavform.figures import style as ps
 from uavform.figures.disturbances import plot_disturbances
+from uavform.figures.route import draw_route
 from uavform.figures.snapshots import plot_snapshots
 from uavform.results.run import Run
 from uavform.results.series import (
@@ -55,10 +56,11 @@ def _duration(run: Run) -> float:
 def plot_trajectories_3d(run: Run, ax: Any = None) -> Any:
     """3-D flight paths of every UAV (m), leader path dashed, obstacles as solids to scale.
 
-    Paper Fig. 2. Moving obstacles are drawn where they are at ``t = 0``, with a dashed
-    arrow to where they are at the end. ``run.position``: ``(K+1, N, 3)``. Axes are equal in
-    scale (box aspect set from the data ranges). ``ax`` must be a 3-D Axes when given;
-    returns it.
+    Paper Fig. 2. A route, when the scenario has one, is drawn as a thin dashed line with
+    its waypoints as diamonds (:func:`uavform.figures.route.draw_route`). Moving obstacles
+    are drawn where they are at ``t = 0``, with a dashed arrow to where they are at the end.
+    ``run.position``: ``(K+1, N, 3)``. Axes are equal in scale (box aspect set from the data
+    ranges). ``ax`` must be a 3-D Axes when given; returns it.
     """
     lo, hi = ps.data_extent(run, [0, 1, 2])
     span = np.maximum(hi - lo, 1.0)
@@ -73,6 +75,7 @@ def plot_trajectories_3d(run: Run, ax: Any = None) -> Any:
         zoom = 2.0 if long_axis is not None else 1.0
     obs.draw_solids(ax, run.scenario.obstacles)
     obs.draw_motion(ax, run.scenario, _duration(run), dims=3)
+    draw_route(ax, run.scenario, run.leader_position, dims=3)
     colors = ps.uav_colors(run.count)
     for i in ps.drawn_uavs(run.count):
         c = colors[i]
@@ -123,7 +126,8 @@ def plot_trajectories_xy(run: Run, ax: Axes | None = None) -> Axes:
     Paper Fig. 4. Dotted outlines ``d_obs`` outside each footprint mark where obstacle
     repulsion starts; moving obstacles stand where they are at ``t = 0``, with a dashed arrow
     to their faded footprint at the end. Circles mark the start of each path, the leader path
-    is dashed. Returns the Axes.
+    is dashed; a route is drawn thin and dashed, with its waypoints as diamonds.
+    Returns the Axes.
     """
     lo, hi = ps.data_extent(run, [0, 1])
     span = np.maximum(hi - lo, 1.0)
@@ -135,6 +139,7 @@ def plot_trajectories_xy(run: Run, ax: Axes | None = None) -> Axes:
     ax = ps.new_axes(ax, size)
     obs.draw_outlines(ax, run.scenario, influence=True)
     obs.draw_motion(ax, run.scenario, _duration(run))
+    draw_route(ax, run.scenario, run.leader_position)
     colors = ps.uav_colors(run.count)
     for i in ps.drawn_uavs(run.count):
         c = colors[i]

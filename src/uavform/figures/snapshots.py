@@ -18,6 +18,8 @@ from matplotlib.figure import Figure
 from uavform.figures import style as ps
 from uavform.figures.obstacles import OBSTACLE_LABEL, draw_outlines
 from uavform.figures.outlines import core_reach, route_span, shift_at
+from uavform.figures.route import draw_route
+from uavform.figures.route import legend_items as route_legend_items
 from uavform.results.run import Run
 from uavform.results.series import position_errors
 
@@ -153,6 +155,7 @@ def _draw_snapshot(ax: Axes, run: Run, snap: Snapshot, half: float, title: str) 
     k0 = max(0, k - round(_TRAIL / run.scenario.simulation.dt))
     lp = run.leader_position
     ax.plot(lp[:, 0], lp[:, 1], "--", color=ps.LEADER_COLOR, lw=0.6, alpha=0.5, zorder=2)
+    draw_route(ax, run.scenario, lp, lw=0.9, label=False)
     desired = run.desired_position[k]
     for i in ps.drawn_uavs(run.count):
         c = colors[i]
@@ -184,6 +187,8 @@ def _snapshot_legend(run: Run) -> list[Any]:
         (f"path over the last {_TRAIL:g} s", {"color": "k", "lw": 1.0, "alpha": 0.6}),
         ("leader position / path", {"color": ps.LEADER_COLOR, "marker": "x", "ls": "--"}),
     ]
+    if run.scenario.leader.path is not None:
+        items += route_legend_items()
     if run.scenario.obstacles:
         items.append(
             (OBSTACLE_LABEL, {"facecolor": ps.OBSTACLE_FACE, "edgecolor": ps.OBSTACLE_EDGE})
@@ -197,9 +202,10 @@ def plot_snapshots(run: Run, ax: Sequence[Axes] | None = None) -> list[Axes]:
     Paper Fig. 3. The panels are :func:`snapshot_times` — one row per obstacle region, or
     start/middle/end without obstacles. Each shows the UAVs (filled), their desired positions
     ``p_i^d`` (hollow), the leader (×), the obstacles to scale (moving ones where they are at
-    that moment), time and mode. Every panel covers the same square, so distances compare across
-    panels. ``ax``: one Axes per snapshot (``len(snapshot_times(run))``). Returns the list of
-    Axes drawn into.
+    that moment), the route when there is one (dashed, waypoints as diamonds), time and
+    mode. Every panel covers the same square, so distances compare across panels. ``ax``:
+    one Axes per snapshot (``len(snapshot_times(run))``). Returns the list of Axes drawn
+    into.
     """
     snaps = snapshot_times(run)
     regions = obstacle_regions(run)

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.figures.outlines import obstacles_extent
+from uavform.figures.route import route_polyline, waypoints
 from uavform.results.series import mode_windows
 
 if TYPE_CHECKING:
@@ -189,9 +190,13 @@ def proxy_handles(items: Sequence[tuple[str, dict[str, Any]]]) -> list[Any]:
 
 
 def data_extent(run: Run, dims: Sequence[int]) -> tuple[Any, Any]:
-    """Lower and upper corners over UAVs, leader and obstacles (moving ones at the first and
-    the last sample), m, ``(len(dims),)``."""
+    """Lower and upper corners over UAVs, leader, obstacles (moving ones at the first and
+    the last sample) and, when there is one, the route as drawn (its line and waypoints), m,
+    ``(len(dims),)``."""
     pts = np.concatenate([run.position.reshape(-1, 3), run.leader_position])[:, dims]
+    route, corners = route_polyline(run.scenario, run.leader_position), waypoints(run.scenario)
+    if route is not None and corners is not None:  # a corner's waypoint is off its arc
+        pts = np.concatenate([pts, route[:, dims], corners[:, dims]])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     times = [float(run.t[0]), float(run.t[-1])] if len(run.t) else [0.0]
     box = obstacles_extent(run.scenario, times)

@@ -1,11 +1,11 @@
 """What the replay page shows, as JSON-ready data: decimated samples and live measures.
 
 Contract: :func:`replay_data` reads a :class:`~uavform.results.run.Run` (which may itself be
-recorded
-every m-th sample, see ``run.step``) and returns a dict of plain JSON values. The large arrays
-(positions ``(F, S, 3)``, desired positions ``(F, S, 3)``, leader ``(F, 3)``, m) are little-endian
-float32 encoded as base64 strings, so the page stays small and decodes them without parsing
-numbers. ``F`` frames are chosen by :func:`frame_indices` and ``S`` shown UAVs by
+recorded every m-th sample, see ``run.step``) and returns a dict of plain JSON values. The
+large arrays (positions ``(F, S, 3)``, desired positions ``(F, S, 3)``, leader ``(F, 3)``, m)
+are little-endian float32 encoded as base64 strings, so the page stays small and decodes them
+without parsing numbers; the route, when there is one (a few hundred vertices), is plain
+lists. ``F`` frames are chosen by :func:`frame_indices` and ``S`` shown UAVs by
 :func:`uav_subset` within :class:`ReplayLimits`, so that a 1,000-UAV swarm stays usable.
 Mode windows and run-wide minima come from every recorded sample, not from the frames.
 """
@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from uavform.figures import style as ps
 from uavform.figures.outlines import is_moving
+from uavform.figures.route import ROUTE_COLOR, route_polyline, waypoints
 from uavform.results.series import clearance_of, mode_windows, separation_of
 
 if TYPE_CHECKING:
@@ -33,6 +34,7 @@ __all__ = [
     "frame_indices",
     "obstacle_data",
     "replay_data",
+    "route_data",
     "uav_subset",
 ]
 
@@ -126,13 +128,30 @@ def obstacle_data(scenario: Scenario) -> list[dict[str, Any]]:
     return out
 
 
+def route_data(run: Run) -> dict[str, Any] | None:
+    """The leader's route as the page draws it, ``None`` without one: ``path``, its vertices
+    ``[[x, y, z], ...]`` m on the path up to where the leader flew
+    (:func:`uavform.figures.route.route_polyline`), ``waypoints`` m, and ``color``."""
+    line = route_polyline(run.scenario, run.leader_position)
+    corners = waypoints(run.scenario)
+    if line is None or corners is None:
+        return None
+    return {
+        "path": line.round(3).tolist(),
+        "waypoints": corners.round(3).tolist(),
+        "color": ROUTE_COLOR,
+    }
+
+
 def replay_data(
     run: Run, metrics: dict[str, Any] | None = None, limits: ReplayLimits | None = None
 ) -> dict[str, Any]:
     """Everything the replay page draws, as JSON-ready values (SI units, see module doc).
 
     ``metrics`` (from ``metrics.json``; computed when ``None``) gives the run-wide minima.
-    Raises ``ValueError`` for a run without recorded samples.
+    A scenario with a route adds ``route`` (:func:`route_data`); without one the key is
+    absent, and the page draws no route. Raises ``ValueError`` for a run without recorded
+    samples.
     """
     limits = limits or ReplayLimits()
     if len(run.t) == 0:
@@ -144,7 +163,7 @@ def replay_data(
     pos_all = run.position[frames]  # every UAV: the live measures cover those not drawn too
     lo, hi = ps.data_extent(run, [0, 1, 2])
     colors = ps.uav_colors(run.count)
-    return {
+    data: dict[str, Any] = {
         "format": 2,
         "scenario": {"name": sc.name, "description": sc.description},
         "t": [round(float(x), 6) for x in run.t[frames]],
@@ -173,3 +192,7 @@ def replay_data(
         },
         "limits": asdict(limits),
     }
+    route = route_data(run)
+    if route is not None:
+        data["route"] = route
+    return data

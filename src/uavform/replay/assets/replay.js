@@ -3,7 +3,8 @@
  * Reads the run from the JSON element #replay-data (with JSON.parse only: the
  * data is never run), draws a 3-D view and a top view with plotly.js on a fixed set of traces,
  * and moves them with Plotly.update from the play / pause / speed / time-slider controls.
- * The obstacles' meshes and outlines come from obstacles.js (inlined before this script).
+ * The obstacles' meshes and outlines come from obstacles.js (inlined before this script);
+ * the route, when the data has one, is a static dashed line with its waypoints.
  * Text from the scenario is only ever set as textContent. Arrays: frame first, then UAV, then
  * axis, as float32 (m); times in s.
  */
@@ -97,6 +98,26 @@
     out.push(markers("circle", uavSize(false), D.uav_colors, names, { line: { width: 0 } }));
     out.push(markers("diamond", small ? 11 : 8, C.leader, ["leader"], {}));
     return out;
+  };
+
+  // The leader's route, when the scenario has one (no "route" key: none is drawn): a thin
+  // dashed line on the path and its waypoints, static traces beneath the moving ones.
+  const R = D.route || null;
+  const routeTraces = (is3d) => {
+    if (!R) return [];
+    const at = (pts) => {
+      const xyz = { x: pts.map((p) => p[0]), y: pts.map((p) => p[1]) };
+      return is3d ? { ...xyz, z: pts.map((p) => p[2]) } : xyz;
+    };
+    const type = is3d ? "scatter3d" : "scatter";
+    return [
+      { type, mode: "lines", name: "route", ...at(R.path), hoverinfo: "skip",
+        line: { color: R.color, width: is3d ? 3 : 1.5, dash: "dash" } },
+      { type, mode: "markers", name: "route waypoints", ...at(R.waypoints),
+        text: R.waypoints.map((_, k) => `route waypoint ${k}`), hovertemplate: hover(is3d),
+        marker: { symbol: "diamond-open", size: is3d ? 5 : 9, color: R.color,
+          line: { width: 1.5, color: R.color } } },
+    ];
   };
 
   const lo = D.bounds.lo;
@@ -389,6 +410,14 @@
     legend.appendChild(li);
   };
   item((_, add) => add("path", { d: "M9 1 L15 6 L9 11 L3 6 Z", fill: C.leader }), "virtual leader");
+  if (R) {
+    item((_, add) => {
+      add("line", { x1: 0, x2: 18, y1: 6, y2: 6, stroke: R.color, "stroke-width": 1.5,
+        "stroke-dasharray": "3 2" });
+      add("path", { d: "M9 2 L13 6 L9 10 L5 6 Z", fill: "#fff", stroke: R.color,
+        "stroke-width": 1.2 });
+    }, "route (◇ waypoints)");
+  }
   if (small) {
     D.uav_ids.forEach((id, s) => item((_, add) => add("circle",
       { cx: 9, cy: 6, r: 4.5, fill: D.uav_colors[s] }), `UAV ${id}`));
@@ -437,7 +466,8 @@
 
   // -- first draw ----------------------------------------------------------------------------
   const build = (v) => {
-    const traces = v.is3d ? MESHES.map((m) => structuredClone(m.trace)) : [];
+    const meshes = v.is3d ? MESHES.map((m) => structuredClone(m.trace)) : [];
+    const traces = meshes.concat(routeTraces(v.is3d)); // the moving meshes keep indices 0…
     v.first = traces.length;
     const layout = structuredClone(v.is3d ? layout3d : layoutTop);
     if ($("follow").checked) {
