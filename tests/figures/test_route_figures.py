@@ -215,3 +215,20 @@ def test_without_a_route_no_figure_draws_one(straight: Run) -> None:
         assert _lines(ax) == [] and _lines(ax, "D") == []
     legend = axes[0].get_legend()
     assert not any("route" in t.get_text() for t in legend.get_texts())
+
+
+def test_snapshot_regions_are_measured_along_the_route() -> None:
+    """East 400 m, a left turn of radius 60 m, then north: a sphere of radius 12 m beside the
+    northern leg at y = 150 lies 340 + 30π + 90 m along the route (the arc starts 60 m before
+    the corner), so its region is that ± 12 m — not where the first leg's axis would put it."""
+    from uavform.figures.snapshots import obstacle_regions
+
+    sc = load_scenario("paper", {
+        "leader.route": [[0.0, 0.0, 20.0], [400.0, 0.0, 20.0], [400.0, 300.0, 20.0]],
+        "leader.turn_radius": 60.0, "simulation.duration": 1.0,
+        "obstacles": [{"center": [430.0, 150.0, 20.0], "radius": 12.0}],
+    })  # fmt: skip
+    run = simulate(sc, backend="numpy")
+    sigma = 340.0 + 30.0 * math.pi + 90.0
+    ((lo, hi),) = obstacle_regions(run)
+    assert (lo, hi) == pytest.approx((sigma - 12.0, sigma + 12.0), abs=1e-9)

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
 from uavform.figures import style as ps
 from uavform.figures.obstacles import OBSTACLE_LABEL, draw_outlines
@@ -24,6 +25,8 @@ from uavform.results.run import Run
 from uavform.results.series import position_errors
 
 __all__ = ["Snapshot", "obstacle_regions", "plot_snapshots", "snapshot_times"]
+
+Array = NDArray[np.float64]
 
 _PHASES = ("before", "within", "after")
 _TRAIL = 1.5  # s of past flight drawn behind each UAV in a snapshot
@@ -48,20 +51,49 @@ def _forward_extent(offsets: Sequence[Sequence[float]]) -> float:
     return max(f) - min(f)
 
 
-def _obstacle_spans(run: Run) -> list[tuple[float, float, float]]:
-    """Per obstacle, ``(s_lo, s_hi, s_core)`` m along the leader's forward axis from its start:
-    the stretch of the route it covers (a moving one: wherever it is over the run) and the
-    nearest point of its core (:func:`uavform.figures.outlines.core_reach`, at ``t = 0``)."""
+def _axis_at(run: Run, point: Array) -> tuple[Array, Array]:
+    """``(origin, direction)`` ``(3,)`` each such that ``(x − origin)·direction`` is the
+    distance along the route of points ``x`` near ``point`` m ``(3,)``, m from the route's
+    start: the leader's forward axis without a route; on a route, the tangent at ``point``'s
+    nearest point of the path (its arc length ``σ``), shifted so that the foot reads ``σ``."""
     sc = run.scenario
-    start = np.array(sc.leader.start)
-    d_f, _, _ = ps.leader_frame(sc)
+    path = sc.leader.path
+    if path is None:
+        d_f, _, _ = ps.leader_frame(sc)
+        return np.array(sc.leader.start), np.asarray(d_f, dtype=np.float64)
+    sigma, _ = path.project(np.asarray(point, dtype=np.float64))
+    d_f, _, _ = path.frame(sigma)
+    return path.position(sigma) - sigma * d_f, d_f
+
+
+def _along(run: Run) -> Array:
+    """Every UAV's distance along the route, m from its start, ``(K+1, N)``: on a route, the
+    leader's arc length plus the UAV's lead over it along the leader's ``d_f`` (the formation
+    is local to the leader)."""
+    sc = run.scenario
+    path = sc.leader.path
+    if path is None or run.progress is None:
+        start, d_f = _axis_at(run, np.array(sc.leader.start))
+        return np.asarray((run.position - start) @ d_f)
+    d_f, _, _ = path.frame(run.progress)
+    lead = np.einsum("kni,ki->kn", run.position - run.leader_position[:, None, :], d_f)
+    return np.asarray(run.progress[:, None] + lead)
+
+
+def _obstacle_spans(run: Run) -> list[tuple[float, float, float]]:
+    """Per obstacle, ``(s_lo, s_hi, s_core)`` m along the route from its start: the stretch
+    of the route it covers (a moving one: wherever it is over the run) and the nearest point
+    of its core (:func:`uavform.figures.outlines.core_reach`, at ``t = 0``); on a route each
+    part is measured along the tangent at its own nearest point of the path."""
     end = float(run.t[-1]) if len(run.t) else 0.0
     out = []
-    for ob in sc.obstacles:
-        parts = ob.parts()
-        spans = [route_span(parts, start - shift_at(ob, t), d_f) for t in (0.0, end)]
-        lo, hi = min(a for a, _ in spans), max(b for _, b in spans)
-        out.append((lo, hi, core_reach(parts, start, d_f)))
+    for ob in run.scenario.obstacles:
+        spans, cores = [], []
+        for part in ob.parts():
+            origin, d_f = _axis_at(run, np.asarray(part.center, dtype=np.float64))
+            spans += [route_span([part], origin - shift_at(ob, t), d_f) for t in (0.0, end)]
+            cores.append(core_reach([part], origin, d_f))
+        out.append((min(a for a, _ in spans), max(b for _, b in spans), min(cores)))
     return out
 
 
@@ -104,9 +136,7 @@ def snapshot_times(run: Run) -> list[Snapshot]:
     every region after one it ends in); with none at all: start, middle and end.
     """
     sc = run.scenario
-    start = np.array(sc.leader.start)
-    d_f, _, _ = ps.leader_frame(sc)
-    s = (run.position - start) @ d_f  # (K+1, N), m along the route
+    s = _along(run)  # (K+1, N), m along the route
     front, back, mid = s.max(axis=1), s.min(axis=1), s.mean(axis=1)
     spans = _obstacle_spans(run)
     v_mode = ~run.mode
