@@ -322,3 +322,35 @@ def test_behind_is_the_far_side_along_the_direction() -> None:
         points = np.array([[base + (reach + 1.9) * e[0], base + (reach + 2.1) * e[0]]])
         behind = box.behind(points, np.zeros(1), e, np.array([2.0]))
         assert behind[0, :, 0].tolist() == [True, False], direction
+
+
+def test_a_world_without_route_detection_looks_along_the_tangent() -> None:
+    """The default ``World.route_detection`` is ``detection`` in the frame at the leader."""
+    from uavform.model.route import RoutePath
+    from uavform.world.contract import World
+
+    seen: list[tuple[np.ndarray, ...]] = []
+
+    class Recording(World):
+        mask = np.zeros((1, 0), dtype=bool)
+
+        def surface(self, points, t, fallback):  # type: ignore[no-untyped-def]
+            raise AssertionError
+
+        def clearance(self, points, t):  # type: ignore[no-untyped-def]
+            raise AssertionError
+
+        def detection(self, leader, t, frame, reach, lateral):  # type: ignore[no-untyped-def]
+            seen.append(frame)
+            return np.zeros((1, 0), dtype=bool), np.zeros((1, 0), dtype=bool)
+
+        def behind(self, points, t, direction, margin):  # type: ignore[no-untyped-def]
+            raise AssertionError
+
+    path = RoutePath.through(np.array([[0.0, 0, 20], [100.0, 0, 20], [100.0, 100, 20]]), 40.0)
+    course = path.batch.course(np.array([60.0 + 10.0 * np.pi]))  # half way round the arc
+    Recording().route_detection(
+        path.position(np.array([70.0]))[None], np.zeros(1), course, np.ones(1), np.ones(1)
+    )
+    (frame,) = seen
+    np.testing.assert_allclose(frame[0], [[np.sqrt(0.5), np.sqrt(0.5), 0.0]], atol=1e-12)
