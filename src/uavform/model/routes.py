@@ -13,18 +13,34 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    from uavform.model.route import RoutePath
-
-__all__ = ["Course", "Routes", "level_frame", "slot_velocity"]
+__all__ = ["Course", "Pieces", "Routes", "level_frame", "slot_velocity"]
 
 Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
+
+
+class Pieces(Protocol):
+    """One route's pieces, as :class:`~uavform.model.route.RoutePath` holds them: ``start`` m
+    ``(P,)``, ``origin``, ``axis``, ``across`` ``(P, 3)``, ``radius`` m ``(P,)``, ``length``
+    m."""
+
+    @property
+    def start(self) -> Array: ...
+    @property
+    def origin(self) -> Array: ...
+    @property
+    def axis(self) -> Array: ...
+    @property
+    def across(self) -> Array: ...
+    @property
+    def radius(self) -> Array: ...
+    @property
+    def length(self) -> float: ...
 
 
 @dataclass(frozen=True)
@@ -76,7 +92,7 @@ class Routes:
     on: Mask
 
     @classmethod
-    def stack(cls, paths: Sequence[RoutePath], on: Sequence[bool] | None = None) -> Routes:
+    def stack(cls, paths: Sequence[Pieces], on: Sequence[bool] | None = None) -> Routes:
         """The routes ``paths`` as a batch (``on``: which members fly them; all by default).
         Padding pieces copy a route's last line and start at ``+inf``."""
         if not paths:
