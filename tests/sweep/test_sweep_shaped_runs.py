@@ -26,6 +26,7 @@ SHAPED = {
     "sweep-gap-walls.toml": {"wall"},
     "sweep-crossing.toml": {"sphere"},
     "sweep-poles.toml": {"cylinder"},
+    "sweep-routes.toml": {"cylinder"},
 }
 
 

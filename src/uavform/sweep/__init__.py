@@ -2,7 +2,8 @@
 a Dask cluster, every result kept in an SQLite database that survives a kill, and a report.
 
 Data flow: :mod:`~uavform.sweep.spec` (validated file → runs, with
-:mod:`~uavform.sweep.distributions` and :mod:`~uavform.sweep.generators`) →
+:mod:`~uavform.sweep.distributions`, :mod:`~uavform.sweep.routes` and
+:mod:`~uavform.sweep.generators`) →
 :mod:`~uavform.sweep.runner` (batches to an engine of :mod:`~uavform.sweep.engines`, results to
 :mod:`~uavform.sweep.store`) → :mod:`~uavform.sweep.report` (with
 :mod:`~uavform.sweep.criteria` and :mod:`~uavform.sweep.figures`). The commands are in

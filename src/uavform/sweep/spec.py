@@ -10,7 +10,8 @@ field that would give an invalid scenario (the sweep is refused, nothing is run)
 Runs are grid points × samples, index ``g · samples + s``. Randomness comes from
 ``numpy.random.SeedSequence(seed).spawn``: one child per run (per sample with
 ``paired = true``, so every grid point sees the same draws), and from each child one stream
-per ``[random]`` field and one for the obstacles, so adding a field changes no other draw.
+per ``[random]`` field, one for the route and one for the obstacles, so adding a field
+changes no other draw. A ``[route]`` is drawn before the obstacles, which follow it.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from uavform.sweep.generators import (
     ObstacleField,
     generate_obstacles,
 )
+from uavform.sweep.routes import RouteField, draw_route
 
 __all__ = ["MAX_RUNS", "RunSpec", "SweepFile", "SweepPlan", "load_sweep", "run_id"]
 
@@ -65,6 +67,7 @@ class SweepFile(BaseModel):
     fixed: dict[str, Any] = Field(default_factory=dict, alias="set")
     grid: dict[str, Annotated[list[Any], Field(min_length=1)]] = Field(default_factory=dict)
     random: dict[str, Distribution] = Field(default_factory=dict)
+    route: RouteField | None = None
     obstacles: ObstacleField | None = None
 
 
@@ -73,7 +76,8 @@ class RunSpec:
     """One run of a sweep.
 
     ``index`` ``g · samples + s``; ``grid_point`` ``g``; ``sample`` ``s``; ``params`` the grid
-    values and random draws by dotted key (plus ``obstacles.count`` when generated);
+    values and random draws by dotted key (plus ``route.turns``, ``route.length`` m and
+    ``route.turn_radius`` m with a ``[route]``, and ``obstacles.count`` when generated);
     ``scenario`` validated; ``toml`` its resolved text; ``run_id`` the hash of ``toml``.
     """
 
@@ -196,6 +200,8 @@ def _read_file(path: Path) -> tuple[SweepFile, str]:
                 lines.append(f"error: {source}: {where}: is set by the sweep for each run")
             elif key in seen:
                 lines.append(f"error: {source}: {where}: is also given in [{seen[key]}]")
+            elif sweep.route is not None and _drawn_by_route(key, sweep.route):
+                lines.append(f"error: {source}: {where}: is drawn by [route] for each run")
             seen.setdefault(key, section)
     runs = math.prod(len(v) for v in sweep.grid.values()) * sweep.samples
     if runs > MAX_RUNS:
@@ -203,6 +209,13 @@ def _read_file(path: Path) -> tuple[SweepFile, str]:
     if lines:
         raise ScenarioError(lines)
     return sweep, text
+
+
+def _drawn_by_route(key: str, route: RouteField) -> bool:
+    """Whether the dotted ``key`` names what ``[route]`` draws: the route, and its turn
+    radius when the table gives one."""
+    drawn = ["leader.route", *(["leader.turn_radius"] if route.turn_radius is not None else [])]
+    return any(key == d or key.startswith(d + ".") for d in drawn)
 
 
 def _base_path(base: str, sweep_path: Path) -> str:
@@ -357,6 +370,11 @@ def _expand_run(
         problems.add(exc, labels, "random", where)
         return None
     params = {**point, **draws}
+    if sweep.route is not None:
+        routed = _routed(sweep.route, sc, child, params, problems, where)
+        if routed is None:
+            return None
+        sc = routed
     field = sweep.obstacles
     if field is not None:
         try:
@@ -373,6 +391,32 @@ def _expand_run(
             return None
     toml = dump_scenario(sc)
     return RunSpec(index, g, s, params, sc, toml, run_id(toml))
+
+
+def _routed(
+    field: RouteField,
+    sc: Scenario,
+    child: np.random.SeedSequence,
+    params: dict[str, Any],
+    problems: _Problems,
+    where: str,
+) -> Scenario | None:
+    """``sc`` flying a route drawn from ``field`` (recorded in ``params``), or ``None`` with
+    the problem added."""
+    try:
+        route = draw_route(field, sc, _stream(child, "route"))
+    except GeneratorError as exc:
+        problems.add_label("route", str(exc), where)
+        return None
+    params.update({"route.turns": route.turns, "route.length": route.length,
+                   "route.turn_radius": route.turn_radius})  # fmt: skip
+    try:
+        return sc.with_overrides(
+            {"leader.route": route.waypoints, "leader.turn_radius": route.turn_radius}
+        )
+    except ScenarioError as exc:
+        problems.add(exc, {}, "route", where)
+        return None
 
 
 def _show(point: Mapping[str, Any]) -> str:

@@ -3,12 +3,14 @@ obstacles crossing the route (docs/sweeps.md, "Obstacle fields").
 
 Contract: each function draws one layout of its field (:mod:`uavform.sweep.fields`) for one
 scenario from an explicit :class:`numpy.random.Generator`, in the leader frame ``(forward,
-left, up)`` of the scenario's :class:`~uavform.sweep.placing.Placer`, and returns validated
-obstacles (docs/scenario.md, "[[obstacles]]"): walls and boxes stand on ``z = 0``. A structure is
-drawn whole, again and again, until no part of it comes closer than ``margin`` to a UAV
-start (and, for a canyon, to the leader's route than ``route_clearance``); after
-:data:`~uavform.sweep.placing.MAX_TRIES` draws it raises
-:class:`~uavform.sweep.placing.GeneratorError`.
+left, up)`` of the scenario's :class:`~uavform.sweep.placing.Placer` (along its route, when it
+has one), and returns validated obstacles (docs/scenario.md, "[[obstacles]]"): walls and boxes
+stand on ``z = 0``. A structure is drawn whole, again and again, until no part of it comes
+closer than ``margin`` to a UAV start (and, for a canyon, to the leader's route than
+``route_clearance``); after :data:`~uavform.sweep.placing.MAX_TRIES` draws it raises
+:class:`~uavform.sweep.placing.GeneratorError`. Along a route, a canyon's walls bend with the
+route's turns, and an urban grid leaves out the buildings that the route's turns bring closer
+to it than half the street (docs/sweeps.md, "Along a route").
 """
 
 from __future__ import annotations
@@ -77,7 +79,8 @@ def urban(field: Urban, place: Placer, rng: np.random.Generator) -> list[Obstacl
     columns × ``rows`` rows on each side, yawed with the route. Draws per layout: columns,
     rows, street width, first façade, offset; then each column's extent along the route and
     each row's across it; then each building's height. Returns the boxes column by column,
-    left side before right, nearest row first."""
+    left side before right, nearest row first — along a route, without those that come
+    closer to it than ``street / 2 − |offset|`` (see :func:`_in_the_street`)."""
     along, across = (field.block, field.depth)[:: 1 if field.orientation == "along" else -1]
     for _ in range(MAX_TRIES):
         n_cols, n_rows = _integer(field.blocks, rng), _integer(field.rows, rng)
@@ -88,20 +91,29 @@ def urban(field: Urban, place: Placer, rng: np.random.Generator) -> list[Obstacl
         out: list[Obstacle] = []
         forward = front
         for length in lengths:
+            yaw = place.yaw_at(forward + length / 2)
             for side in (1.0, -1.0):
                 face = centre + side * street / 2
                 for depth in depths:
                     top = _draw(field.height, rng)
                     x, y = place.ground(forward + length / 2, face + side * depth / 2)
                     size = (length, depth, top)
-                    out.append(
-                        BoxObstacle(shape="box", center=(x, y, top / 2), size=size, yaw=place.yaw)
-                    )
+                    out.append(BoxObstacle(shape="box", center=(x, y, top / 2), size=size, yaw=yaw))
                     face += side * (depth + street)
             forward += length + street
+        if place.path is not None:
+            half = street / 2 - abs(centre)
+            out = [b for b in out if not _in_the_street(b, place, half, forward)]
         if all(place.clears(o) for o in out):
             return out
     raise _refused(field, "clear of the UAV starts", "move it forward or lower margin")
+
+
+def _in_the_street(box: Obstacle, place: Placer, half: float, reach: float) -> bool:
+    """Whether ``box`` comes closer than ``half`` m to the route (up to ``reach`` m along
+    it): on a straight route no building does; at a turn, those of one leg that would stand
+    on the inside of the turn or in the next leg's street do."""
+    return half > 0.0 and place.route_distance(box, reach) < half * (1.0 - 1e-9)
 
 
 def _centre_line(field: Canyon, rng: np.random.Generator) -> tuple[list[Point], list[float]]:
@@ -153,13 +165,21 @@ def segment_distance(p0: Point, p1: Point, q0: Point, q1: Point) -> float:
     )  # fmt: skip
 
 
-def _route_clear(field: Canyon, walls: list[list[Point]], thickness: float, width: float) -> bool:
+def _route_clear(
+    field: Canyon, walls: list[list[Point]], thickness: float, width: float,
+    made: list[Obstacle], place: Placer,
+) -> bool:  # fmt: skip
     """Whether the leader's route (``left = 0``, from the entrance to the canyon's farthest
-    point ahead) runs inside the canyon, ``route_clearance`` m from both walls' surfaces."""
+    point ahead) runs inside the canyon, ``route_clearance`` m from both walls' surfaces
+    (along a route: measured from the walls ``made`` in the world)."""
     entrance = (walls[0][0][1] + walls[1][0][1]) / 2
     if abs(entrance) + field.route_clearance > width / 2:
         return False
-    route = ((walls[0][0][0], 0.0), (max(f for wall in walls for f, _ in wall), 0.0))
+    reach = max(f for wall in walls for f, _ in wall)
+    if place.path is not None:
+        gaps = [place.route_distance(wall, reach) for wall in made]
+        return all(g > 0.0 and g >= field.route_clearance for g in gaps)
+    route = ((walls[0][0][0], 0.0), (reach, 0.0))
     return all(
         segment_distance(*route, a, b) - thickness / 2 > 0.0
         and segment_distance(*route, a, b) - thickness / 2 >= field.route_clearance
@@ -172,7 +192,9 @@ def canyon(field: Canyon, place: Placer, rng: np.random.Generator) -> list[Obsta
     """Two walls, left then right, along a bending centre line (see :class:`Canyon`), each
     at ``(width + thickness) / 2`` from it so that the free width between their surfaces is
     ``width`` along every segment. Draws per layout: width, thickness, height, then the
-    centre line (length, bends, entrance, offset, each turn's side and angle)."""
+    centre line (length, bends, entrance, offset, each turn's side and angle). Along a
+    route, the walls bend with it (:meth:`Placer.polyline`) and the route's clearance is
+    measured in the world."""
     for _ in range(MAX_TRIES):
         width, t = _draw(field.width, rng), _draw(field.thickness, rng)
         top = _draw(field.height, rng)
@@ -180,9 +202,15 @@ def canyon(field: Canyon, place: Placer, rng: np.random.Generator) -> list[Obsta
         walls = [_offset(centre, headings, side * (width + t) / 2) for side in (1.0, -1.0)]
         out: list[Obstacle] = []
         for wall in walls:
-            points = tuple(place.ground(f, left) for f, left in wall)
+            points = place.polyline(wall)
+            if points is None:
+                break
             out.append(WallObstacle(shape="wall", points=points, thickness=t, bottom=0.0, top=top))
-        if _route_clear(field, walls, t, width) and all(place.clears(o) for o in out):
+        if (
+            len(out) == len(walls)
+            and _route_clear(field, walls, t, width, out, place)
+            and all(place.clears(o) for o in out)
+        ):
             return out
     raise _refused(
         field,
@@ -208,7 +236,7 @@ def crossing(field: Crossing, place: Placer, rng: np.random.Generator) -> list[O
             v, r = _draw(field.speed, rng), _draw(field.radius, rng)
             s, a = _draw(field.distance, rng), _draw(field.ahead, rng)
             lateral = side * v * (s - a) / place.speed
-            vx, vy, vz = (float(c) + 0.0 for c in place.along(0.0, -side * v))
+            vx, vy, vz = (float(c) + 0.0 for c in place.along(0.0, -side * v, at=s))
             ob: Obstacle
             if field.shape == "sphere":
                 c = place.world(s, lateral, _draw(field.up, rng))
