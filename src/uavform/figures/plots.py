@@ -154,7 +154,8 @@ def plot_trajectories_xy(run: Run, ax: Axes | None = None) -> Axes:
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"{run.scenario.name}: horizontal-plane paths (dots: start), equal scale"
+    gap = "\n" if size[0] < 9.0 else " "  # a tall scene's narrow figure: the title on two lines
+    ax.set_title(f"{run.scenario.name}: horizontal-plane paths{gap}(dots: start), equal scale"
                  f"{ps.drawn_note(run.count)}")  # fmt: skip
     ax.grid(True, alpha=0.3)
     ps.outside_legend(ax)
@@ -321,8 +322,9 @@ def save_figure(run: Run, stem: str, path: Path) -> Path:
     fig = first.figure
     if not isinstance(fig, Figure):  # drawn into a SubFigure: save the whole figure
         fig = fig.figure
-    # Constrained layout trims the 2-D figures; a 3-D box leaves margins only "tight" cuts.
-    tight = "tight" if stem == "trajectories_3d" else None
+    # Constrained layout trims the 2-D figures; a 3-D box leaves margins only "tight" cuts,
+    # and a tall plan view's outside legend only "tight" keeps whole.
+    tight = "tight" if stem in ("trajectories_3d", "trajectories_xy") else None
     fig.savefig(path, dpi=ps.DPI, bbox_inches=tight, pad_inches=0.15)
     fig.clear()  # no pyplot registry holds it: clearing frees the artists right away
     return path
