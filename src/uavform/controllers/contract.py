@@ -69,7 +69,8 @@ class Setup:
 
     @property
     def frame(self) -> Frame:
-        """The leader frame ``(d_f, d_r, d_u)``, each ``(B, 3)``."""
+        """The leader frame ``(d_f, d_r, d_u)`` of the heading, each ``(B, 3)`` (on a route,
+        the frame at its start: each sample's is :attr:`FormationState.course`)."""
         return self.params.d_f, self.params.d_r, self.params.d_u
 
 
