@@ -46,24 +46,31 @@ class CompiledModel:
         self.P = params
         self.reducer = UavReducer(params.dt, params.uav_mask)
         self.offsets = params.v_shape
+        self.progress = np.zeros(params.batch)
 
     def reset(self, scenarios: Sequence[Scenario]) -> None:
-        """Start from ``O(−1) = O_V``."""
+        """Start from ``O(−1) = O_V``, every leader at its route's start."""
         self.offsets = self.P.v_shape
+        self.progress = np.zeros(self.P.batch)
 
     def sample(self, k: int, p: Array, v: Array, p_l: Array) -> ModelSample:
         """Sample ``k`` from the true state ``p`` m, ``v`` m/s ``(B, N, 3)``, ``p_l`` m
-        ``(B, 3)``; advances the offsets to O(k)."""
+        ``(B, 3)`` and the leaders' arc lengths along their routes (the model's own state, as
+        in :class:`~uavform.engine.model.ReferenceModel`); advances the offsets to O(k)."""
         P = self.P
-        s = kernels.sample(P, p, v, p_l, self.offsets, k=k)
+        s = kernels.sample(P, p, v, p_l, self.offsets, k=k, progress=self.progress)
         self.offsets = s.offset_leader
         return ModelSample(s, None, None, None, None, P.uav_mask, P.uav_mask)
 
     def measures(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> SampleMeasures:
         """The metrics' reductions of sample ``m``, with eq. 8's tracking term on the true
-        state (computed here, so that a caller stepping without measures never pays it)."""
+        state as the command formed it (on a route, toward each slot's own velocity; computed
+        here, so that a caller stepping without measures never pays it)."""
         P, s = self.P, m.sample
-        track = tracking_term(p, v, p_l[:, None, :] + s.offset, s.leader_velocity, P.kp, P.kv)
+        lead = s.leader_velocity
+        if s.slot_velocity is not None:
+            lead = lead[:, None, :] + (s.slot_velocity - lead[:, None, :])
+        track = tracking_term(p, v, p_l[:, None, :] + s.offset, lead, P.kp, P.kv)
         return measure_sample(P, self.reducer, (p, v, p_l), s, track, m.present)
 
     def with_command(self, p: Array, v: Array, m: ModelSample, command: Array) -> ModelSample:
@@ -74,5 +81,10 @@ class CompiledModel:
         return dataclasses.replace(m, sample=dataclasses.replace(m.sample, command=u))
 
     def advance(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> tuple[Array, Array, Array]:
-        """The state at ``k + 1`` (eq. 14) under the sample's command."""
-        return kernels.advance(self.P, p, v, p_l, m.sample)
+        """The state at ``k + 1`` (eq. 14) under the sample's command; the leaders' arc
+        lengths move with them."""
+        s = m.sample
+        out = kernels.advance_state(self.P, p, v, p_l, s.command, s.leader_velocity,
+                                    self.progress)  # fmt: skip
+        self.progress = out.sigma
+        return out.p, out.v, out.p_l

@@ -57,7 +57,7 @@ def _compiled(name: str, params: BatchParams, custom: bool) -> bool:
     model, and numba asked for (``numba``) or installed (``auto``)."""
     if name not in ("auto", *BACKENDS):
         raise ValueError(f"`backend` must be one of auto, {', '.join(BACKENDS)} (got {name!r})")
-    if name == "numpy" or custom or not params.plain or not params.straight:
+    if name == "numpy" or custom or not params.plain:
         # the compiled kernels are the built-in model only: anything else runs on the
         # reference path, whichever backend was asked for
         return False
@@ -82,8 +82,7 @@ def check_memory(
     if record_every < 1:
         raise ValueError(f"`every` must be >= 1 (got {record_every})")
     disturbed = DisturbanceParams.from_scenarios(scenarios) is not None
-    straight = all(s.leader.route is None for s in scenarios)
-    plain = VariantParams.from_scenarios(scenarios).plain and not disturbed and straight
+    plain = VariantParams.from_scenarios(scenarios).plain and not disturbed
     numba = backend != "numpy" and plain and not custom and _numba_installed()
     n = max(s.formation.count for s in scenarios)
     # the numpy path holds (B, N, M, S) arrays: obstacle slots times parts per obstacle
@@ -194,7 +193,9 @@ def _run_compiled(
               "leader_velocity", "mode", "centre_error")  # fmt: skip
     slots = np.full(params.steps + 1, -1, dtype=np.int64)
     slots[steps] = np.arange(len(steps))
-    metrics = compiled.run_compiled(params, slots, {f: getattr(rec, f) for f in fields}, progress)
+    arrays = {f: getattr(rec, f) for f in fields}
+    arrays["progress"] = np.zeros((0, 0)) if rec.progress is None else rec.progress
+    metrics = compiled.run_compiled(params, slots, arrays, progress)
     return dataclasses.replace(rec, metrics=metrics, backend="numba")
 
 

@@ -226,12 +226,15 @@ class MetricsAccumulator:
     def from_totals(
         cls, dt: Array, steps_each: NDArray[np.int64], uav_mask: NDArray[np.bool_],
         totals: NDArray[np.void], mode: NDArray[np.bool_], pos_err_max: Array,
+        route: RouteMeasures | None = None,
     ) -> MetricsAccumulator:  # fmt: skip
         """The measures of whole runs from totals made elsewhere (a compiled loop):
         ``totals[name]`` ``(B,)`` for every name of :data:`TOTALS`, as :meth:`update` sums
         them; ``mode`` (χ) and ``pos_err_max`` (m) ``(K+1, B)`` per sample, for the windows,
-        switches and recoveries. Other arguments as for the constructor."""
+        switches and recoveries; ``route`` the route measures made there too (``None``: no
+        member flies a route). Other arguments as for the constructor."""
         acc = cls(dt, steps_each, uav_mask)
+        acc.route = route
         for name in cls.TOTALS:
             if name.startswith("sep_"):
                 acc.sep[name[4:]] = np.array(totals[name])

@@ -3,7 +3,8 @@
 Records (:mod:`~uavform.engine.numba.records`) → the per-UAV command and the member's
 phases (:mod:`~uavform.engine.numba.command`, with the neighbour searches of
 :mod:`~uavform.engine.numba.neighbours` and :mod:`~uavform.engine.numba.obstacle_tree` and
-the scalar terms of :mod:`~uavform.engine.numba.terms`) → the measures
+the scalar terms of :mod:`~uavform.engine.numba.terms`, the routes of
+:mod:`~uavform.engine.numba.route`) → the measures
 (:mod:`~uavform.engine.numba.measures`) → the time loop (:mod:`~uavform.engine.numba.loop`)
 and the per-sample entry points (:mod:`~uavform.engine.numba.step`).
 
@@ -22,6 +23,7 @@ from pathlib import Path
 KERNEL_MODULES = (
     "terms",
     "obstacles",
+    "route",
     "neighbours",
     "obstacle_tree",
     "records",

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from uavform.config.batch import BatchParams
 from uavform.engine.numba.command import (
     Scratch,
+    advance_leader,
     command_task,
     leader_velocity,
     local,
@@ -39,7 +40,7 @@ from uavform.engine.numba.command import (
     scratch,
     update_task,
 )
-from uavform.engine.numba.measures import fold, measure_task, record
+from uavform.engine.numba.measures import fold, measure_task, record, route_fold
 from uavform.engine.numba.neighbours import Grid
 from uavform.engine.numba.obstacle_tree import Tree
 from uavform.engine.numba.records import (
@@ -58,6 +59,7 @@ from uavform.engine.numba.records import (
 )
 from uavform.engine.numba.terms import Local, jit
 from uavform.results.accumulator import MetricsAccumulator
+from uavform.results.route_measures import RouteMeasures
 
 __all__ = [
     "CHUNK",
@@ -227,7 +229,7 @@ def member_steps(
     above)."""
     mb = md.member[b]
     bufs = scratch()
-    p_l, v_l, o_prev, o_leader = st.p_l, wk.v_l, st.o_prev, wk.o_leader
+    o_prev, o_leader = st.o_prev, wk.o_leader
     for k in range(k_lo, min(k_hi, mb.steps + 1)):
         references(b, k * mb.dt, md, st, wk)  # t as the reference forms it
         leader_velocity(b, md, wk)
@@ -237,14 +239,15 @@ def member_steps(
         else:
             _measure_tasks_threaded(b, md, st, wk, ms)
         fold(b, k, md, st, wk, ms)
+        if mb.route_on:
+            route_fold(b, k, md, st, ms)
         record(b, k, st, wk, rec)
         if k < mb.steps:
             if threads is None:
                 _update_tasks(b, md, st, wk)
             else:
                 _update_tasks_threaded(b, md, st, wk)
-            for a in range(3):
-                p_l[b, a] = p_l[b, a] + v_l[b, a] * mb.dt
+            advance_leader(b, md, st, wk.v_l, st)
         for i in range(o_prev.shape[1]):
             for a in range(3):
                 o_prev[b, i, a] = o_leader[b, i, a]
@@ -365,9 +368,10 @@ def _measures(P: BatchParams) -> Measures:
         tot[name] = -np.inf
     for name in ("speed_min", "clear_min", "sep_min"):
         tot[name] = np.inf
-    for name in ("sep_first", "sep_last", "pos_final"):
+    for name in ("sep_first", "sep_last", "pos_final", "final"):
         tot[name] = np.nan
-    tot["pos_last_above"] = tot["vel_last_above"] = -1
+    tot["cross_max"] = -np.inf
+    tot["pos_last_above"] = tot["vel_last_above"] = tot["reached"] = -1
     K1 = P.steps + 1
     return Measures(
         tot,
@@ -415,9 +419,10 @@ def run_compiled(
 
     ``slot`` ``(K+1,)``: the row of the recording that sample ``k`` goes to, ``−1`` for none;
     ``record`` holds the recording arrays of :class:`uavform.engine.loop.Recording` (filled in
-    place; rows of samples past a member's ``K_b`` are left as they are). ``progress``, when
-    given, is called as ``progress(done, total)`` after every chunk of samples (at most
-    :data:`CHUNK`). Returns the measures of every sample.
+    place; rows of samples past a member's ``K_b`` are left as they are; ``progress`` σ_l
+    ``(S, B)``, or ``(0, 0)`` when no member flies a route). ``progress``, when given, is
+    called as ``progress(done, total)`` after every chunk of samples (at most :data:`CHUNK`).
+    Returns the measures of every sample (the route measures too, on routes).
     """
     prep = prepared(P)
     md = prep.model
@@ -445,8 +450,12 @@ def run_compiled(
         k_lo = k_hi
         if progress is not None:
             progress(k_hi, K1)
+    route = None
+    if P.routes is not None:
+        totals = {name: ms.totals[name] for name in RouteMeasures.TOTALS}
+        route = RouteMeasures.from_totals(P.routes, P.dt, P.steps_each, totals)
     return MetricsAccumulator.from_totals(
-        P.dt, P.steps_each, P.uav_mask, ms.totals, ms.mode, ms.pos_err_max
+        P.dt, P.steps_each, P.uav_mask, ms.totals, ms.mode, ms.pos_err_max, route
     )
 
 

@@ -3,8 +3,11 @@
 
 Contract: :func:`measure_task` reduces one task of UAVs of member ``b`` at one sample into
 ``wk.parts[b, t]``; :func:`fold` adds the sample's reductions (tasks in order) to the member's
-totals in ``ms``; :func:`record` copies a recorded sample into the recording. The inter-UAV
-close pairs come from the command tasks (each pair is seen from both ends).
+totals in ``ms``, and :func:`route_fold` the formation centre's place on the member's route
+(:class:`uavform.results.route_measures.RouteMeasures`); :func:`record` copies a recorded
+sample into the recording. The inter-UAV close pairs come from the command tasks (each pair
+is seen from both ends). On a route, the velocity error is measured from each slot's desired
+velocity and the stall test uses the tracking term the command used.
 """
 
 from __future__ import annotations
@@ -15,10 +18,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.engine.numba.records import TASK_UAVS, Measures, Model, Recorder, State, Work
-from uavform.engine.numba.terms import dot3, jit, sq3
+from uavform.engine.numba.route import project
+from uavform.engine.numba.terms import dot3, jit, lead_velocity, slot_velocity, sq3
 from uavform.results.accumulator import SETTLE_TOL
 
-__all__ = ["fold", "measure_task", "record"]
+__all__ = ["fold", "measure_task", "record", "route_fold"]
 
 Index = NDArray[np.int64]
 
@@ -54,6 +58,7 @@ def measure_task(b: int, t: int, md: Model, st: State, wk: Work, ms: Measures) -
     kp, kv, need = mb.kp, mb.kv, mb.need
     l0, l1, l2 = st.p_l[b, 0], st.p_l[b, 1], st.p_l[b, 2]
     w0, w1, w2 = wk.v_l[b, 0], wk.v_l[b, 1], wk.v_l[b, 2]
+    om = wk.omega[b]
     a_sum = 0.0
     a_max = s_max = e_max = ve_max = -np.inf
     s_min = c_min = np.inf
@@ -63,14 +68,18 @@ def measure_task(b: int, t: int, md: Model, st: State, wk: Work, ms: Measures) -
             continue
         x0, x1, x2 = p[b, i, 0], p[b, i, 1], p[b, i, 2]
         q0, q1, q2 = x0 - (l0 + o[b, i, 0]), x1 - (l1 + o[b, i, 1]), x2 - (l2 + o[b, i, 2])
-        t0 = kp * -q0 + kv * (w0 - v[b, i, 0])
-        t1 = kp * -q1 + kv * (w1 - v[b, i, 1])
+        s0, s1 = w0, w1  # the slot's desired velocity, and the one the command tracked
+        if om != 0.0:
+            s0, s1 = slot_velocity(w0, w1, om, o[b, i, 0], o[b, i, 1])
+        e0, e1 = lead_velocity(w0, w1, om, o[b, i, 0], o[b, i, 1])
+        t0 = kp * -q0 + kv * (e0 - v[b, i, 0])
+        t1 = kp * -q1 + kv * (e1 - v[b, i, 1])
         t2 = kp * -q2 + kv * (w2 - v[b, i, 2])
         accel = math.sqrt(sq3(u[b, i, 0], u[b, i, 1], u[b, i, 2]))
         track = math.sqrt(sq3(t0, t1, t2))
         speed = math.sqrt(sq3(v[b, i, 0], v[b, i, 1], v[b, i, 2]))
         err = math.sqrt(sq3(q0, q1, q2))
-        verr = math.sqrt(sq3(v[b, i, 0] - w0, v[b, i, 1] - w1, v[b, i, 2] - w2))
+        verr = math.sqrt(sq3(v[b, i, 0] - s0, v[b, i, 1] - s1, v[b, i, 2] - w2))
         a_sum += accel
         a_max = _nan_max(a_max, accel)
         s_min = _nan_min(s_min, speed)
@@ -157,6 +166,33 @@ def fold(b: int, k: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
 
 
 @jit(inline=True)
+def route_fold(b: int, k: int, md: Model, st: State, ms: Measures) -> None:
+    """Sample ``k`` of member ``b``, which flies a route, into its route totals, as
+    :func:`uavform.results.route_measures.centre_on_route` and
+    :meth:`~uavform.results.route_measures.RouteMeasures.update` make them: the centre of its
+    real UAVs projected onto the route within ``R_det`` of the leader, its distance from the
+    path (summed and the largest, m), the first sample it is past the last waypoint and its
+    arc length at the member's last sample (m)."""
+    p, uav_mask, mb = st.p, md.uav_mask, md.member[b]
+    c0 = c1 = c2 = 0.0
+    for i in range(p.shape[1]):  # in slot order, as numpy's sum over the UAV axis
+        if uav_mask[b, i]:
+            c0, c1, c2 = c0 + p[b, i, 0], c1 + p[b, i, 1], c2 + p[b, i, 2]
+    n = float(max(mb.n_real, 1))
+    c0, c1, c2 = c0 / n, c1 / n, c2 / n
+    sigma_l, reach = st.sigma[b], mb.r_det
+    sigma, q, z = project(b, c0, c1, md.route, mb.pieces, sigma_l - reach, sigma_l + reach)
+    cross = math.hypot(q, c2 - z)
+    tot = ms.totals[b]
+    tot.cross_sum += cross
+    tot.cross_max = _nan_max(tot.cross_max, cross)
+    if tot.reached < 0 and sigma >= mb.route_length:
+        tot.reached = k
+    if k == mb.steps:
+        tot.final = sigma
+
+
+@jit(inline=True)
 def record(b: int, k: int, st: State, wk: Work, rec: Recorder) -> None:
     """Sample ``k`` of member ``b`` into its row of the recording, if it has one."""
     s = rec.slot[k]
@@ -174,3 +210,5 @@ def record(b: int, k: int, st: State, wk: Work, rec: Recorder) -> None:
         rec.leader_velocity[s, b, c] = wk.v_l[b, c]
     rec.mode[s, b] = wk.chi[b]
     rec.centre_error[s, b] = wk.e_c[b]
+    if rec.progress.shape[0] > 0:
+        rec.progress[s, b] = st.sigma[b]

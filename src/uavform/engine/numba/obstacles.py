@@ -25,6 +25,7 @@ from uavform.engine.numba.terms import Local, dot3, jit, nearer, obstacle_push, 
 __all__ = [
     "FIELDS",
     "Obstacles",
+    "core_sides",
     "obstacle_nearest",
     "obstacle_sides",
     "obstacles_all_pairs",
@@ -144,11 +145,23 @@ def part_sides(
     sa, sw, qa, qw = a * u_s, w * v_s, a * u_q, w * v_q
     s_0, s_1, s_2, s_3 = (s + sa) + sw, (s + sa) - sw, (s - sa) - sw, (s - sa) + sw
     q_0, q_1, q_2, q_3 = (q + qa) + qw, (q + qa) - qw, (q - qa) - qw, (q - qa) + qw
+    return core_sides(s_0, q_0, s_1, q_1, s_2, q_2, s_3, q_3, h, radius, hz, reach, lateral)
+
+
+@jit(inline=True)
+def core_sides(
+    s0: float, q0: float, s1: float, q1: float, s2: float, q2: float, s3: float, q3: float,
+    h: float, radius: float, hz: float, reach: float, lateral: float,
+) -> tuple[bool, bool]:  # fmt: skip
+    """:func:`uavform.model.shapes.core_sides` of one part: its core's corners ``(s_k, q_k)``
+    m in order round the core (ahead of the leader, to its left), its centre's height ``h``
+    m above the leader (or the path), rounding ``radius`` and half height ``hz`` m,
+    ``reach`` ``R_det`` and ``lateral`` ``W_det`` m. Returns ``(left, right)``."""
     lo, hi = np.inf, -np.inf
-    lo, hi = _edge(s_0, q_0, s_1, q_1, reach, lo, hi)
-    lo, hi = _edge(s_1, q_1, s_2, q_2, reach, lo, hi)
-    lo, hi = _edge(s_2, q_2, s_3, q_3, reach, lo, hi)
-    lo, hi = _edge(s_3, q_3, s_0, q_0, reach, lo, hi)
+    lo, hi = _edge(s0, q0, s1, q1, reach, lo, hi)
+    lo, hi = _edge(s1, q1, s2, q2, reach, lo, hi)
+    lo, hi = _edge(s2, q2, s3, q3, reach, lo, hi)
+    lo, hi = _edge(s3, q3, s0, q0, reach, lo, hi)
     valid = lo <= hi and lo - radius <= lateral and hi + radius >= -lateral and abs(h) < hz
     return valid and hi > 0.0, valid and lo < 0.0
 

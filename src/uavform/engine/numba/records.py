@@ -23,9 +23,11 @@ from uavform.config.obstacle_batch import ObstacleParams
 from uavform.engine.numba.neighbours import Grid
 from uavform.engine.numba.obstacle_tree import Tree, obstacle_tree
 from uavform.engine.numba.obstacles import FIELDS
+from uavform.engine.numba.route import ROUTE_FIELDS
 from uavform.engine.numba.terms import borrowed, jit
 from uavform.engine.state import initial_state
 from uavform.results.accumulator import MetricsAccumulator, stall_samples
+from uavform.results.route_measures import RouteMeasures
 
 __all__ = [
     "ALL_PAIRS_OBSTACLES",
@@ -46,6 +48,7 @@ __all__ = [
     "lend_searches",
     "make_work",
     "pack_parts",
+    "pack_route",
     "prepared",
     "start_state",
     "swept_bounds",
@@ -89,18 +92,21 @@ MEMBER = np.dtype(
             "e_th",
             "e_scale",
             "rho_max",
+            "route_length",
         )
     ]
-    + [(name, np.int64) for name in ("steps", "need", "n_real", "m_real")]
-    + [("use_grid", np.bool_), ("use_tree", np.bool_), ("moving", np.bool_)],
+    + [(name, np.int64) for name in ("steps", "need", "n_real", "m_real", "pieces")]
+    + [(name, np.bool_) for name in ("use_grid", "use_tree", "moving", "route_on", "slot")],
     align=True,
 )
-#: The measures' totals of one member, named as :attr:`MetricsAccumulator.TOTALS`.
+#: The measures' totals of one member, named as :attr:`MetricsAccumulator.TOTALS`, then the
+#: route's as :attr:`RouteMeasures.TOTALS` (``reached`` a sample index).
 TOTALS = np.dtype(
     [
         (n, np.int64 if n in MetricsAccumulator.TOTAL_COUNTS else np.float64)
         for n in MetricsAccumulator.TOTALS
-    ],
+    ]
+    + [(n, np.int64 if n == "reached" else np.float64) for n in RouteMeasures.TOTALS],
     align=True,
 )
 #: The partial measures of one task of :data:`TASK_UAVS` UAVs at one sample.
@@ -126,22 +132,29 @@ class Model(NamedTuple):
     mask: Mask  # (B, M) real obstacles
     slots: Index  # real UAV slots of every member, member b at slots_off[b] …
     slots_off: Index  # (B+1,)
+    route: Array  # (B, P, len(ROUTE_FIELDS)) route pieces (member.pieces real ones)
 
 
 class State(NamedTuple):
     """The state at sample ``k``, advanced in place: ``p`` m, ``v`` m/s ``(B, N, 3)``,
-    ``p_l`` m ``(B, 3)``, ``o_prev`` = O(k−1) m, leader frame ``(B, N, 3)``."""
+    ``p_l`` m ``(B, 3)``, ``o_prev`` = O(k−1) m, leader frame ``(B, N, 3)``, and ``sigma``
+    ``σ_l`` m ``(B,)`` the arc length each leader has flown along its route (0 without)."""
 
     p: Array
     v: Array
     p_l: Array
     o_prev: Array
+    sigma: Array
 
 
 class Work(NamedTuple):
     """What a sample computes (docs/model.md steps 1–4), written in place."""
 
     part: Array  # (B, M, S, len(FIELDS)) the obstacle parts at the sample's time
+    frame: Array  # (B, 3, 3) the leader frame of the sample, rows d_f, d_r, d_u
+    tangent: Array  # (B, 3) the direction of v_l: the route's tangent, or d_f
+    rate: Array  # (B,) 1/m, the route's turn rate dψ/dσ (0 off a route)
+    omega: Array  # (B,) rad/s, the frame's turn rate where the followers track their slots
     chi: Mask  # (B,) χ(k)
     o_leader: Array  # (B, N, 3) m, O(k) in the leader frame
     offset: Array  # (B, N, 3) m, O(k) in the world
@@ -177,6 +190,7 @@ class Recorder(NamedTuple):
     leader_velocity: Array
     mode: Mask
     centre_error: Array
+    progress: Array  # (S, B) m, σ_l (shape (0, 0) when no member flies a route)
 
 
 def _f64(a: NDArray[np.generic]) -> Array:
@@ -283,6 +297,11 @@ def _make_model(P: BatchParams, use_grid: Mask, use_tree: Mask, bound: Array) ->
     m["n_real"] = P.uav_mask.sum(axis=1)
     m["m_real"] = mask.sum(axis=1)
     m["moving"] = np.any((ob.velocity != 0.0) & mask[..., None], axis=(1, 2))
+    routes = P.routes
+    if routes is not None:
+        m["route_on"], m["pieces"], m["route_length"] = routes.on, routes.count, routes.length
+        assert P.slot_velocity is not None  # set with the routes
+        m["slot"] = P.slot_velocity
     return Model(
         m,
         _f64(np.stack((P.d_f, P.d_r, P.d_u), axis=1)),
@@ -293,7 +312,22 @@ def _make_model(P: BatchParams, use_grid: Mask, use_tree: Mask, bound: Array) ->
         mask,
         np.flatnonzero(P.uav_mask.ravel()).astype(np.int64) % P.count,
         np.concatenate(([0], np.cumsum(P.uav_mask.sum(axis=1)))).astype(np.int64),
+        pack_route(P),
     )
+
+
+def pack_route(P: BatchParams) -> Array:
+    """The members' route pieces in one C-ordered array ``(B, P, len(ROUTE_FIELDS))`` (the
+    fields of :data:`~uavform.engine.numba.route.ROUTE_FIELDS`; one zero piece per member
+    when none flies a route)."""
+    routes = P.routes
+    if routes is None:
+        return np.zeros((P.batch, 1, len(ROUTE_FIELDS)))
+    columns = (routes.start[..., None], routes.origin, routes.axis, routes.across,
+               routes.radius[..., None])  # fmt: skip
+    route = np.concatenate([np.asarray(c, dtype=np.float64) for c in columns], axis=-1)
+    assert route.shape[-1] == len(ROUTE_FIELDS)
+    return _f64(route)
 
 
 def pack_parts(ob: ObstacleParams) -> Array:
@@ -312,6 +346,10 @@ def make_work(P: BatchParams, reach: Array, md: Model) -> Work:
     B, N = P.batch, P.count
     return Work(
         part=md.part.copy(),
+        frame=md.frame.copy(),
+        tangent=md.frame[:, 0].copy(),
+        rate=np.zeros(B),
+        omega=np.zeros(B),
         chi=np.zeros(B, dtype=np.bool_),
         o_leader=np.empty((B, N, 3)),
         offset=np.empty((B, N, 3)),
@@ -329,7 +367,7 @@ def start_state(P: BatchParams) -> State:
     """The initial state of docs/model.md ("State"), as :func:`uavform.engine.state.initial_state`
     gives it to every backend, and ``O(−1) = O_V``."""
     p, v, p_l = initial_state(P)
-    return State(p, v, p_l, _f64(P.v_shape).copy())
+    return State(p, v, p_l, _f64(P.v_shape).copy(), np.zeros(P.batch))
 
 
 # -- inside the compiled entry points: the records as borrowed views ----------------------------
@@ -340,10 +378,11 @@ def lend(md: Model, st: State, wk: Work) -> tuple[Model, State, Work]:
     b = borrowed
     return (
         Model(b(md.member), b(md.frame), b(md.v_shape), b(md.single_file), b(md.uav_mask),
-              b(md.part), b(md.mask), b(md.slots), b(md.slots_off)),
-        State(b(st.p), b(st.v), b(st.p_l), b(st.o_prev)),
-        Work(b(wk.part), b(wk.chi), b(wk.o_leader), b(wk.offset), b(wk.e_c), b(wk.v_l),
-             b(wk.u), b(wk.clear), b(wk.min_sep), b(wk.reach), b(wk.parts)),
+              b(md.part), b(md.mask), b(md.slots), b(md.slots_off), b(md.route)),
+        State(b(st.p), b(st.v), b(st.p_l), b(st.o_prev), b(st.sigma)),
+        Work(b(wk.part), b(wk.frame), b(wk.tangent), b(wk.rate), b(wk.omega), b(wk.chi),
+             b(wk.o_leader), b(wk.offset), b(wk.e_c), b(wk.v_l), b(wk.u), b(wk.clear),
+             b(wk.min_sep), b(wk.reach), b(wk.parts)),
     )  # fmt: skip
 
 
@@ -355,7 +394,7 @@ def lend_run(ms: Measures, rec: Recorder) -> tuple[Measures, Recorder]:
         Measures(b(ms.totals), b(ms.run_len), b(ms.mode), b(ms.pos_err_max)),
         Recorder(b(rec.slot), b(rec.position), b(rec.velocity), b(rec.command), b(rec.offset),
                  b(rec.leader_position), b(rec.leader_velocity), b(rec.mode),
-                 b(rec.centre_error)),
+                 b(rec.centre_error), b(rec.progress)),
     )  # fmt: skip
 
 

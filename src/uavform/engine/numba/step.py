@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
-from uavform.engine.numba.command import references, scratch, update_task
+from uavform.engine.numba.command import advance_leader, references, scratch, update_task
 from uavform.engine.numba.loop import Choice, groups, member_commands
 from uavform.engine.numba.neighbours import Grid
 from uavform.engine.numba.obstacle_tree import Tree
@@ -46,6 +46,7 @@ from uavform.engine.numba.records import (
 from uavform.engine.numba.terms import jit
 from uavform.engine.sample import Sample
 from uavform.model.leader import leader_speed
+from uavform.model.routes import Course, slot_velocity
 
 __all__ = [
     "ALL_PAIRS_OBSTACLES",
@@ -53,6 +54,7 @@ __all__ = [
     "Sample",
     "Search",
     "advance",
+    "advance_state",
     "advance_with",
     "sample",
 ]
@@ -151,12 +153,11 @@ def _member_commands(
 @jit()
 def _advance(md: Model, st: State, u: Array, v_l: Array, out: State) -> None:
     """Step 5 of every member under command ``u`` ``(B, N, 3)`` m/s² and leader velocity
-    ``v_l`` ``(B, 3)`` m/s, from ``st`` into ``out``."""
+    ``v_l`` ``(B, 3)`` m/s, from ``st`` into ``out`` (a leader on a route along it)."""
     for b in range(st.p.shape[0]):
         for t in range(-(-st.p.shape[1] // TASK_UAVS)):
             update_task(b, t, md, st, u, out)
-        for a in range(3):
-            out.p_l[b, a] = st.p_l[b, a] + v_l[b, a] * md.member[b].dt
+        advance_leader(b, md, st, v_l, out)
 
 
 def _f64(a: Array) -> Array:
@@ -217,10 +218,11 @@ def _plan(prep: Prepared) -> _Plan:
 
 def sample(
     P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array, *, search: Search = "auto",
-    k: int = 0,
+    k: int = 0, progress: Array | None = None,
 ) -> Sample:  # fmt: skip
     """Steps 1–4 of docs/model.md at sample ``k`` (time ``k Δt``, where moving obstacles
-    are); as :func:`uavform.engine.reference.sample`.
+    are), each leader at arc length ``progress`` m ``(B,)`` along its route (``None``: at
+    its start); as :func:`uavform.engine.reference.sample`.
 
     ``p`` m, ``v`` m/s: ``(B, N, 3)``; ``p_l`` m ``(B, 3)``; ``o_prev`` = O(k−1), m, leader
     frame, ``(B, N, 3)``. ``search`` picks the neighbour search: ``"auto"`` (all pairs up to
@@ -234,11 +236,20 @@ def sample(
     plan, md = _plan(prep), prep.model
     if not 0 <= k <= P.steps and bool(np.any(md.member["moving"] & md.member["use_tree"])):
         raise ValueError(f"`k` must be within 0 … {P.steps} for moving obstacles (got {k})")
-    st = State(_f64(p), _f64(v), _f64(p_l), _f64(o_prev))
+    sigma = np.zeros(P.batch) if progress is None else _f64(progress).copy()
+    st = State(_f64(p), _f64(v), _f64(p_l), _f64(o_prev), sigma)
     wk = make_work(P, prep.reach, md)
     times = k * P.dt  # as the reference forms t
     plan.references(np.arange(P.batch, dtype=np.int64), _f64(times), md, st, wk)
-    wk.v_l[:] = leader_speed(wk.e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)[:, None] * P.d_f
+    speed = leader_speed(wk.e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)
+    wk.v_l[:] = speed[:, None] * wk.tangent
+    slot = None
+    if P.routes is not None:  # the slots' rigid-body velocity, where the followers track it
+        assert P.slot_velocity is not None  # set with the routes
+        wk.omega[:] = np.where(P.slot_velocity, speed * wk.rate, 0.0)
+        frame = (wk.frame[:, 0], wk.frame[:, 1], wk.frame[:, 2])
+        course = Course(frame, wk.tangent, sigma, wk.rate, P.routes)
+        slot = slot_velocity(course, P.slot_velocity, speed, wk.v_l, wk.offset)
     for run, (members, grid, tree) in plan.runs:
         run(members, md, st, wk, grid, tree, None)
     return Sample(
@@ -250,26 +261,43 @@ def sample(
         command=wk.u,
         min_separation=wk.min_sep,
         clearance=wk.clear,
+        slot_velocity=slot,
+        progress=None if P.routes is None else sigma,
     )
 
 
-def advance_with(
-    P: BatchParams, p: Array, v: Array, p_l: Array, command: Array, leader_velocity: Array
-) -> tuple[Array, Array, Array]:
-    """Step 5 of docs/model.md under any command: ``command`` ``(B, N, 3)`` m/s² (a driver's own,
-    or :attr:`Sample.command`), ``leader_velocity`` ``(B, 3)`` m/s (``Sample.leader_velocity``),
-    state ``p`` m, ``v`` m/s ``(B, N, 3)``, ``p_l`` m ``(B, 3)``. Returns the new
-    ``(p, v, p_l)``; the inputs are not changed."""
+def advance_state(
+    P: BatchParams, p: Array, v: Array, p_l: Array, command: Array, leader_velocity: Array,
+    progress: Array | None = None,
+) -> State:  # fmt: skip
+    """Step 5 of docs/model.md under any command: ``command`` ``(B, N, 3)`` m/s² (a driver's
+    own, or :attr:`Sample.command`), ``leader_velocity`` ``(B, 3)`` m/s
+    (``Sample.leader_velocity``), state ``p`` m, ``v`` m/s ``(B, N, 3)``, ``p_l`` m ``(B, 3)``
+    and ``progress`` σ_l m ``(B,)`` (``Sample.progress``; ``None``: every leader at its
+    route's start). Returns the new state (``p``, ``v``, ``p_l``, ``sigma``; ``o_prev`` empty);
+    the inputs are not changed."""
     md = prepared(P).model
-    st = State(_f64(p), _f64(v), _f64(p_l), np.zeros((0, 0, 3)))
-    out = State(np.empty_like(st.p), np.empty_like(st.v), np.empty_like(st.p_l), st.o_prev)
+    sigma = np.zeros(P.batch) if progress is None else _f64(progress)
+    st = State(_f64(p), _f64(v), _f64(p_l), np.zeros((0, 0, 3)), sigma)
+    out = State(np.empty_like(st.p), np.empty_like(st.v), np.empty_like(st.p_l), st.o_prev,
+                np.empty_like(sigma))  # fmt: skip
     _advance(md, st, _f64(command), _f64(leader_velocity), out)
+    return out
+
+
+def advance_with(
+    P: BatchParams, p: Array, v: Array, p_l: Array, command: Array, leader_velocity: Array,
+    progress: Array | None = None,
+) -> tuple[Array, Array, Array]:  # fmt: skip
+    """The new ``(p, v, p_l)`` of :func:`advance_state` (same arguments)."""
+    out = advance_state(P, p, v, p_l, command, leader_velocity, progress)
     return out.p, out.v, out.p_l
 
 
 def advance(
     P: BatchParams, p: Array, v: Array, p_l: Array, s: Sample
 ) -> tuple[Array, Array, Array]:
-    """Step 5 of docs/model.md: the speed-bounded update to sample ``k+1`` under ``s.command``;
-    returns ``(p, v, p_l)`` (see :func:`advance_with` for a command of one's own)."""
-    return advance_with(P, p, v, p_l, s.command, s.leader_velocity)
+    """Step 5 of docs/model.md: the speed-bounded update to sample ``k+1`` under ``s.command``
+    (a leader on a route along it, from ``s.progress``); returns ``(p, v, p_l)`` (see
+    :func:`advance_with` for a command of one's own)."""
+    return advance_with(P, p, v, p_l, s.command, s.leader_velocity, s.progress)

@@ -38,11 +38,13 @@ __all__ = [
     "collisions_all_pairs",
     "dot3",
     "jit",
+    "lead_velocity",
     "min_sep_all_pairs",
     "nearer",
     "obstacle_push",
     "pair_push",
     "repulsion",
+    "slot_velocity",
     "sq3",
 ]
 
@@ -122,6 +124,7 @@ class Local(NamedTuple):
     w0: float  # v_l(k), m/s
     w1: float
     w2: float
+    om: float  # ω, rad/s: the slots turn about d_u with the frame (0: they move with v_l)
 
 
 @jit(inline=True)
@@ -134,6 +137,27 @@ def dot3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> fl
 def sq3(x0: float, x1: float, x2: float) -> float:
     """``add.reduce(x * x)`` over a length-3 axis (what ``linalg.norm`` sums), in index order."""
     return (x0 * x0 + x1 * x1) + x2 * x2
+
+
+@jit(inline=True)
+def slot_velocity(w0: float, w1: float, om: float, o0: float, o1: float) -> tuple[float, float]:
+    """The horizontal components (m/s) of a slot's rigid-body velocity ``v_l + ω × o`` for
+    ``v_l = (w0, w1, ·)`` m/s, ``ω = om d_u`` rad/s and the slot's world offset ``o = (o0, o1,
+    ·)`` m, as :func:`uavform.model.routes.slot_velocity` forms them (its vertical component is
+    ``v_l``'s)."""
+    return w0 + -om * o1, w1 + om * o0
+
+
+@jit(inline=True)
+def lead_velocity(w0: float, w1: float, om: float, o0: float, o1: float) -> tuple[float, float]:
+    """The horizontal components (m/s) of the velocity a follower tracks (eq. 8's ``v_l``):
+    ``v_l`` where its slot moves with the leader (``om = 0``), else ``v_l`` plus the slot's own
+    motion, ``v_l + ((v_l + ω × o) − v_l)``, as the paper controller adds it (arguments as for
+    :func:`slot_velocity`)."""
+    if om == 0.0:
+        return w0, w1
+    s0, s1 = slot_velocity(w0, w1, om, o0, o1)
+    return w0 + (s0 - w0), w1 + (s1 - w1)
 
 
 @jit(inline=True)
