@@ -194,6 +194,8 @@ def _run_compiled(
     slots = np.full(params.steps + 1, -1, dtype=np.int64)
     slots[steps] = np.arange(len(steps))
     arrays = {f: getattr(rec, f) for f in fields}
+    if rec.progress is not None:
+        rec.progress.fill(0.0)  # the straight members' σ_l, as on the reference path
     arrays["progress"] = np.zeros((0, 0)) if rec.progress is None else rec.progress
     metrics = compiled.run_compiled(params, slots, arrays, progress)
     return dataclasses.replace(rec, metrics=metrics, backend="numba")

@@ -38,7 +38,7 @@ from uavform.engine.numba.obstacles import (
     place,
 )
 from uavform.engine.numba.records import TASK_UAVS, Model, State, Work
-from uavform.engine.numba.route import route_point, route_sides, route_tangent, route_turn_rate
+from uavform.engine.numba.route import route_advance, route_course, route_sides
 from uavform.engine.numba.terms import (
     Local,
     collisions_all_pairs,
@@ -97,45 +97,38 @@ def obstacles(md: Model, wk: Work) -> Obstacles:
 
 
 @jit(inline=True)
-def course(b: int, md: Model, st: State, wk: Work) -> None:
+def course(b: int, md: Model, st: State, wk: Work, route: Array | None) -> None:
     """The course of member ``b`` at this sample (docs/model.md, "Routes"): on its route, at
     the arc length ``st.sigma[b]`` flown, the level frame of the path's tangent into
     ``wk.frame[b]``, the tangent into ``wk.tangent[b]`` and the turn rate (1/m) into
     ``wk.rate[b]``, as :func:`uavform.engine.course.course_at`. A member without a route keeps
     the heading's frame, ``d_f`` and no turn, which :func:`~uavform.engine.numba.records.make_work`
-    put there."""
+    put there. ``route``: the batch's route pieces (``md.route``), or ``None`` where no
+    member served flies a route (then none of this is compiled)."""
     mb = md.member[b]
-    if not mb.route_on:
-        return
-    sigma, rt, count, fr = st.sigma[b], md.route, mb.pieces, wk.frame
-    t0, t1, t2 = route_tangent(b, sigma, rt, count)
-    flat = math.hypot(t0, t1)
-    f0, f1 = t0 / flat, t1 / flat
-    fr[b, 0, 0], fr[b, 0, 1], fr[b, 0, 2] = f0, f1, 0.0
-    fr[b, 1, 0], fr[b, 1, 1], fr[b, 1, 2] = -f1, f0, 0.0
-    fr[b, 2, 0], fr[b, 2, 1], fr[b, 2, 2] = 0.0, 0.0, 1.0
-    wk.tangent[b, 0], wk.tangent[b, 1], wk.tangent[b, 2] = t0, t1, t2
-    wk.rate[b] = route_turn_rate(b, sigma, rt, count)
+    if route is not None and mb.route_on:
+        route_course(b, st.sigma[b], route, mb.pieces, wk.frame, wk.tangent, wk.rate)
 
 
 @jit(inline=True)
-def references(b: int, t: float, md: Model, st: State, wk: Work) -> None:
+def references(b: int, t: float, md: Model, st: State, wk: Work, route: Array | None) -> None:
     """Steps 1–3 of docs/model.md up to the leader speed for member ``b`` at time ``t`` s:
-    places its moving obstacles (``wk.part``), finds its course (:func:`course`) and writes
-    ``wk.chi`` (along the route for a member on one), ``wk.o_leader`` (O(k), leader frame,
-    m), ``wk.offset`` (world frame, m), ``wk.e_c`` (m)."""
-    frame, p, p_l, o_prev, uav_mask = wk.frame, st.p, st.p_l, st.o_prev, md.uav_mask
+    places its moving obstacles (``wk.part``), finds its course (:func:`course`; ``route`` as
+    there) and writes ``wk.chi`` (along the route for a member on one), ``wk.o_leader`` (O(k),
+    leader frame, m), ``wk.offset`` (world frame, m), ``wk.e_c`` (m)."""
+    frame = md.frame if route is None else wk.frame
+    p, p_l, o_prev, uav_mask = st.p, st.p_l, st.o_prev, md.uav_mask
     v_shape, single_file, o_leader, o_world = md.v_shape, md.single_file, wk.o_leader, wk.offset
     mb = md.member[b]
     if mb.moving:
         place(b, t, md.part, wk.part)
-    course(b, md, st, wk)
+    course(b, md, st, wk, route)
     f0, f1, f2 = frame[b, 0, 0], frame[b, 0, 1], frame[b, 0, 2]
     r0, r1, r2 = frame[b, 1, 0], frame[b, 1, 1], frame[b, 1, 2]
     u0, u1, u2 = frame[b, 2, 0], frame[b, 2, 1], frame[b, 2, 2]
     x0, x1, x2 = p_l[b, 0], p_l[b, 1], p_l[b, 2]
-    if mb.route_on:
-        left, right = route_sides(b, obstacles(md, wk), md.route, mb.pieces, st.sigma[b],
+    if route is not None and mb.route_on:
+        left, right = route_sides(b, obstacles(md, wk), route, mb.pieces, st.sigma[b],
                                   mb.r_det, mb.w_det)  # fmt: skip
     else:
         left, right = obstacle_sides(b, x0, x1, x2, obstacles(md, wk), frame, mb.r_det,
@@ -171,24 +164,32 @@ def references(b: int, t: float, md: Model, st: State, wk: Work) -> None:
 
 
 @jit(inline=True)
-def leader_velocity(b: int, md: Model, wk: Work) -> None:
+def leader_velocity(b: int, md: Model, wk: Work, route: Array | None) -> None:
     """Step 3's leader velocity ``v_l`` (m/s) of member ``b`` from ``wk.e_c``, with the C
-    library's ``exp`` (see :mod:`uavform.engine.numba.terms`), along ``wk.tangent``; and
-    ``wk.omega`` (rad/s), the rate at which its slots turn, where its followers track them."""
+    library's ``exp`` (see :mod:`uavform.engine.numba.terms`), along ``d_f``; where members
+    may fly routes (``route`` not ``None``, see :func:`course`) along ``wk.tangent``, with
+    ``wk.omega`` (rad/s) the rate at which the slots turn where the followers track them."""
     mb = md.member[b]
     excess = wk.e_c[b] - mb.e_th
     if excess < 0.0:  # np.maximum(0, x): NaN stays NaN
         excess = 0.0
     speed = mb.v_ref * math.exp(-mb.lambda_s * excess / mb.e_scale)
-    for a in range(3):
-        wk.v_l[b, a] = speed * wk.tangent[b, a]
-    wk.omega[b] = speed * wk.rate[b] if mb.slot else 0.0
+    if route is None:
+        for a in range(3):
+            wk.v_l[b, a] = speed * md.frame[b, 0, a]
+    else:
+        for a in range(3):
+            wk.v_l[b, a] = speed * wk.tangent[b, a]
+        wk.omega[b] = speed * wk.rate[b] if mb.slot else 0.0
 
 
 @jit(inline=True)
-def local(b: int, md: Model, st: State, wk: Work) -> Local:
-    """Member ``b``'s gains, ``d_r`` and leader state at this sample, packed by value."""
-    mb, fr, p_l, v_l = md.member[b], wk.frame, st.p_l, wk.v_l
+def local(b: int, md: Model, st: State, wk: Work, route: Array | None) -> Local:
+    """Member ``b``'s gains, ``d_r`` and leader state at this sample, packed by value
+    (``route`` as for :func:`course`)."""
+    mb, p_l, v_l = md.member[b], st.p_l, wk.v_l
+    fr = md.frame if route is None else wk.frame
+    om = 0.0 if route is None else wk.omega[b]
     return Local(
         mb.kp,
         mb.kv,
@@ -206,7 +207,7 @@ def local(b: int, md: Model, st: State, wk: Work) -> Local:
         v_l[b, 0],
         v_l[b, 1],
         v_l[b, 2],
-        wk.omega[b],
+        om,
     )
 
 
@@ -433,20 +434,22 @@ def update_task(b: int, t: int, md: Model, st: State, u: Array, out: State) -> N
 
 
 @jit(inline=True)
-def advance_leader(b: int, md: Model, st: State, v_l: Array, out: State) -> None:
+def advance_leader(
+    b: int, md: Model, st: State, v_l: Array, out: State, route: Array | None
+) -> None:
     """Step 5 for the leader of member ``b`` under ``v_l`` ``(B, 3)`` m/s, from ``st`` into
     ``out`` (which may be ``st``), as :func:`uavform.engine.course.advance_leader`: on its
     route ``σ_l ← σ_l + (v_l · t̂) Δt`` (``t̂`` the tangent at ``σ_l``) and ``p_l`` the path's
-    point there, so that it stays on its path; else ``p_l + v_l Δt`` (eq. 1)."""
+    point there, so that it stays on its path; else ``p_l + v_l Δt`` (eq. 1). ``route`` as
+    for :func:`course`."""
     mb = md.member[b]
     dt = mb.dt
-    if not mb.route_on:
+    if route is None or not mb.route_on:
         for a in range(3):
             out.p_l[b, a] = st.p_l[b, a] + v_l[b, a] * dt
         out.sigma[b] = st.sigma[b]
         return
-    rt, count = md.route, mb.pieces
-    t0, t1, t2 = route_tangent(b, st.sigma[b], rt, count)
-    sigma = st.sigma[b] + dot3(v_l[b, 0], v_l[b, 1], v_l[b, 2], t0, t1, t2) * dt
+    sigma, x0, x1, x2 = route_advance(b, st.sigma[b], v_l[b, 0], v_l[b, 1], v_l[b, 2], dt,
+                                      route, mb.pieces)  # fmt: skip
     out.sigma[b] = sigma
-    out.p_l[b, 0], out.p_l[b, 1], out.p_l[b, 2] = route_point(b, sigma, rt, count)
+    out.p_l[b, 0], out.p_l[b, 1], out.p_l[b, 2] = x0, x1, x2

@@ -18,6 +18,7 @@ hold it to 1e-12 of each quantity's scale), not bit for bit.
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable
 from typing import Any
@@ -90,8 +91,10 @@ UAV_PARALLEL = 1024
 # as has a ``prange`` index (uint64): so no jitted call below passes a constant, and
 # ``prange`` indices are made int64 first. The choices that pick code are types instead:
 # ``grid`` (an empty Grid: search a grid; None: all pairs), ``tree`` (a Tree; None: all
-# obstacles) and ``threads`` (an int: the member's UAV tasks across threads; None: here). numba
-# drops the branches an ``is None`` test rules out, so each combination compiles only its code.
+# obstacles), ``route`` (the route pieces: members that fly routes; None: straight ones, whose
+# loops then hold no route code) and ``threads`` (an int: the member's UAV tasks across
+# threads; None: here). numba drops the branches an ``is None`` test rules out, so each
+# combination compiles only its code.
 # A ``prange`` body calls only functions that numba does not inline into it (its parallel
 # pass mishandles inlined bodies: a member's flag came out wrong): these are such calls.
 @jit()
@@ -104,9 +107,11 @@ def _command_task(
 
 
 @jit()
-def _measure_task(b: int, t: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
+def _measure_task(
+    b: int, t: int, md: Model, st: State, wk: Work, ms: Measures, route: Array | None
+) -> None:
     """``measure_task`` as a call of its own."""
-    measure_task(b, t, md, st, wk, ms)
+    measure_task(b, t, md, st, wk, ms, route)
 
 
 @jit()
@@ -151,17 +156,21 @@ def _command_tasks_threaded(
 
 
 @jit(inline=True)
-def _measure_tasks(b: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
+def _measure_tasks(
+    b: int, md: Model, st: State, wk: Work, ms: Measures, route: Array | None
+) -> None:
     """Every measure task of member ``b``, in order."""
     for t in range(wk.parts.shape[1]):
-        measure_task(b, t, md, st, wk, ms)
+        measure_task(b, t, md, st, wk, ms, route)
 
 
 @jit(parallel=True)
-def _measure_tasks_threaded(b: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
+def _measure_tasks_threaded(
+    b: int, md: Model, st: State, wk: Work, ms: Measures, route: Array | None
+) -> None:
     """Every measure task of member ``b``, spread over numba's threads."""
     for t in numba.prange(wk.parts.shape[1]):
-        _measure_task(b, int(np.int64(t)), md, st, wk, ms)
+        _measure_task(b, int(np.int64(t)), md, st, wk, ms, route)
 
 
 @jit(inline=True)
@@ -188,13 +197,15 @@ def member_commands(
     tree: Tree | None,
     bufs: Scratch,
     threads: int | None,
+    route: Array | None,
 ) -> None:
     """Step 4 of docs/model.md for member ``b`` (leader velocity already in ``wk.v_l``): its grid
     of this sample (when ``grid`` is not ``None``; ``grid`` is the empty one), every UAV's
     command and clearance (:func:`~uavform.engine.numba.command.uav_command`) and the
-    minimum separation. ``bufs``: scratch of this thread."""
+    minimum separation. ``bufs``: scratch of this thread; ``route`` as for
+    :func:`~uavform.engine.numba.command.course`."""
     slots = md.slots[md.slots_off[b] : md.slots_off[b + 1]]
-    c = local(b, md, st, wk)
+    c = local(b, md, st, wk, route)
     nans = nan_flags(b, md, st)
     nan_any = nans[0]
     if grid is None:
@@ -222,32 +233,33 @@ def member_steps(
     rec: Recorder,
     grid: Grid | None,
     tree: Tree | None,
+    route: Array | None,
     threads: int | None,
 ) -> None:
     """The time loop: samples ``k_lo … k_hi−1`` (those up to ``K_b``) of member ``b``, the
-    steps 1–5 of docs/model.md, the measures and the recording (searches and threads as
-    above)."""
+    steps 1–5 of docs/model.md, the measures and the recording (searches, route and threads
+    as above)."""
     mb = md.member[b]
     bufs = scratch()
     o_prev, o_leader = st.o_prev, wk.o_leader
     for k in range(k_lo, min(k_hi, mb.steps + 1)):
-        references(b, k * mb.dt, md, st, wk)  # t as the reference forms it
-        leader_velocity(b, md, wk)
-        member_commands(b, md, st, wk, grid, tree, bufs, threads)
+        references(b, k * mb.dt, md, st, wk, route)  # t as the reference forms it
+        leader_velocity(b, md, wk, route)
+        member_commands(b, md, st, wk, grid, tree, bufs, threads, route)
         if threads is None:
-            _measure_tasks(b, md, st, wk, ms)
+            _measure_tasks(b, md, st, wk, ms, route)
         else:
-            _measure_tasks_threaded(b, md, st, wk, ms)
+            _measure_tasks_threaded(b, md, st, wk, ms, route)
         fold(b, k, md, st, wk, ms)
-        if mb.route_on:
-            route_fold(b, k, md, st, ms)
-        record(b, k, st, wk, rec)
+        if route is not None and mb.route_on:
+            route_fold(b, k, md, st, ms, route)
+        record(b, k, st, wk, rec, route)
         if k < mb.steps:
             if threads is None:
                 _update_tasks(b, md, st, wk)
             else:
                 _update_tasks_threaded(b, md, st, wk)
-            advance_leader(b, md, st, wk.v_l, st)
+            advance_leader(b, md, st, wk.v_l, st, route)
         for i in range(o_prev.shape[1]):
             for a in range(3):
                 o_prev[b, i, a] = o_leader[b, i, a]
@@ -256,16 +268,18 @@ def member_steps(
 @jit()
 def _lent_steps(
     b: int, k_lo: int, k_hi: int, md: Model, st: State, wk: Work, ms: Measures,
-    rec: Recorder, grid: Grid | None, tree: Tree | None, threads: int | None,
+    rec: Recorder, grid: Grid | None, tree: Tree | None, route: Array | None,
+    threads: int | None,
 ) -> None:  # fmt: skip
     """:func:`member_steps` on borrowed views of the records (see
     :func:`~uavform.engine.numba.terms.borrowed`). Made here, in a call of its own: numba's
-    parallel loops cannot take them, and the search arguments must reach ``member_steps``
-    as arguments for their ``is None`` branches to be dropped."""
+    parallel loops cannot take them, and the search and route arguments must reach
+    ``member_steps`` as arguments for their ``is None`` branches to be dropped."""
     md, st, wk = lend(md, st, wk)
     ms, rec = lend_run(ms, rec)
     grid, tree = lend_searches(grid, tree)
-    member_steps(b, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, threads)
+    pieces = None if route is None else md.route  # the borrowed view
+    member_steps(b, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, pieces, threads)
 
 
 @jit()
@@ -280,11 +294,12 @@ def _run_members(
     rec: Recorder,
     grid: Grid | None,
     tree: Tree | None,
+    route: Array | None,
     threads: int | None,
 ) -> None:
     """:func:`member_steps` for ``members``, one after the other."""
     for t in range(members.size):
-        _lent_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, threads)
+        _lent_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, threads)
 
 
 @jit(parallel=True)
@@ -299,12 +314,13 @@ def _run_members_threaded(
     rec: Recorder,
     grid: Grid | None,
     tree: Tree | None,
+    route: Array | None,
     none: None,
 ) -> None:
     """:func:`member_steps` for ``members``, spread over numba's threads (each member's own
     tasks on its thread: ``none`` is ``None``)."""
     for t in numba.prange(members.size):
-        _lent_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, none)
+        _lent_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, none)
 
 
 def empty_grid() -> Grid:
@@ -381,30 +397,30 @@ def _measures(P: BatchParams) -> Measures:
     )
 
 
-def groups(md: Model, tree: Tree | None) -> list[tuple[Index, Grid | None, Tree | None, bool]]:
-    """The members of ``md`` by the code that serves them: ``(members, grid, tree, wide)``
-    with the search arguments of :func:`member_steps`; a *wide* group is one member of more
-    than :data:`UAV_PARALLEL` UAVs on a grid, whose UAV tasks may be split across threads."""
+#: A group of members served by one code: ``(members, grid, tree, route, wide)``.
+Group = tuple[Index, Grid | None, Tree | None, Array | None, bool]
+
+
+def groups(md: Model, tree: Tree | None) -> list[Group]:
+    """The members of ``md`` by the code that serves them: ``(members, grid, tree, route,
+    wide)`` with the search and route arguments of :func:`member_steps`; a *wide* group is
+    one member of more than :data:`UAV_PARALLEL` UAVs on a grid, whose UAV tasks may be split
+    across threads."""
     m = md.member
     threads = numba.get_num_threads() > 1
     wide = m["use_grid"] & (m["n_real"] > UAV_PARALLEL) & threads
-    out: list[tuple[Index, Grid | None, Tree | None, bool]] = []
+    out: list[Group] = []
     for b in np.flatnonzero(wide):
-        out.append(
-            (np.array([b], dtype=np.int64), empty_grid(), tree if m["use_tree"][b] else None, True)
-        )
-    for on_grid in (False, True):
-        for on_tree in (False, True):
-            sel = ~wide & (m["use_grid"] == on_grid) & (m["use_tree"] == on_tree)
-            if sel.any():
-                out.append(
-                    (
-                        np.flatnonzero(sel).astype(np.int64),
-                        empty_grid() if on_grid else None,
-                        tree if on_tree else None,
-                        False,
-                    )
-                )
+        out.append((np.array([b], dtype=np.int64), empty_grid(),
+                    tree if m["use_tree"][b] else None, md.route if m["route_on"][b] else None,
+                    True))  # fmt: skip
+    for on_grid, on_tree, on_route in itertools.product((False, True), repeat=3):
+        sel = ~wide & (m["use_grid"] == on_grid) & (m["use_tree"] == on_tree)
+        sel &= m["route_on"] == on_route
+        if sel.any():
+            out.append((np.flatnonzero(sel).astype(np.int64), empty_grid() if on_grid else None,
+                        tree if on_tree else None, md.route if on_route else None,
+                        False))  # fmt: skip
     return out
 
 
@@ -431,22 +447,22 @@ def run_compiled(
     rec = Recorder(np.ascontiguousarray(slot, dtype=np.int64), **arrays)
     threads = numba.get_num_threads() > 1
     runs: list[tuple[Callable[..., None], tuple[Any, ...]]] = []
-    for members, grid, tree, wide in groups(md, prep.tree):
+    for members, grid, tree, route, wide in groups(md, prep.tree):
         if wide:
             run: Callable[..., None] = Choice(_run_members, _run_members_wide)
         elif threads and members.size >= PARALLEL_MEMBERS:
             run = _run_members_threaded
         else:
             run = _run_members
-        runs.append((run, (members, grid, tree)))
+        runs.append((run, (members, grid, tree, route)))
     K1 = P.steps + 1
     chunk = int(min(CHUNK, max(1, CHUNK_WORK // max(1, P.batch * P.count))))
     k_lo = 0
     while k_lo < K1:  # probing a thread choice takes single samples
         probing = any(isinstance(r, Choice) and r.probing for r, _ in runs)
         k_hi = min(K1, k_lo + (1 if probing else chunk))
-        for run, (members, grid, tree) in runs:
-            run(members, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, None)
+        for run, (members, grid, tree, route) in runs:
+            run(members, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, None)
         k_lo = k_hi
         if progress is not None:
             progress(k_hi, K1)
@@ -470,7 +486,9 @@ def _run_members_wide(
     rec: Recorder,
     grid: Grid | None,
     tree: Tree | None,
+    route: Array | None,
     _: None,
 ) -> None:
     """:func:`_run_members` with the member's UAV tasks across threads."""
-    _run_members(members, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, numba.get_num_threads())
+    threads = numba.get_num_threads()
+    _run_members(members, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, threads)

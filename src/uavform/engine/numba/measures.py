@@ -24,6 +24,7 @@ from uavform.results.accumulator import SETTLE_TOL
 
 __all__ = ["fold", "measure_task", "record", "route_fold"]
 
+Array = NDArray[np.float64]
 Index = NDArray[np.int64]
 
 
@@ -40,11 +41,15 @@ def _nan_min(best: float, x: float) -> float:
 
 
 @jit(inline=True)
-def measure_task(b: int, t: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
+def measure_task(
+    b: int, t: int, md: Model, st: State, wk: Work, ms: Measures, route: Array | None
+) -> None:
     """The per-UAV reductions of task ``t`` of member ``b`` (real UAVs only) into
     ``wk.parts[b, t]``: Σ and max ‖u_i‖ (m/s²), speed bounds (m/s), worst position (m) and
     velocity (m/s) errors, least clearance (m), contacts, and stall episodes that reach the
-    member's ``need`` samples (the run lengths in ``ms.run_len`` advance)."""
+    member's ``need`` samples (the run lengths in ``ms.run_len`` advance). ``route``: the
+    route pieces where members may fly routes (then the errors are measured from each slot's
+    own velocity), else ``None``."""
     p, v, o, u, clear, uav_mask, run_len = (
         st.p,
         st.v,
@@ -58,7 +63,7 @@ def measure_task(b: int, t: int, md: Model, st: State, wk: Work, ms: Measures) -
     kp, kv, need = mb.kp, mb.kv, mb.need
     l0, l1, l2 = st.p_l[b, 0], st.p_l[b, 1], st.p_l[b, 2]
     w0, w1, w2 = wk.v_l[b, 0], wk.v_l[b, 1], wk.v_l[b, 2]
-    om = wk.omega[b]
+    om = 0.0 if route is None else wk.omega[b]
     a_sum = 0.0
     a_max = s_max = e_max = ve_max = -np.inf
     s_min = c_min = np.inf
@@ -165,14 +170,14 @@ def fold(b: int, k: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
     ms.pos_err_max[k, b] = e_max
 
 
-@jit(inline=True)
-def route_fold(b: int, k: int, md: Model, st: State, ms: Measures) -> None:
+@jit()
+def route_fold(b: int, k: int, md: Model, st: State, ms: Measures, route: Array) -> None:
     """Sample ``k`` of member ``b``, which flies a route, into its route totals, as
     :func:`uavform.results.route_measures.centre_on_route` and
     :meth:`~uavform.results.route_measures.RouteMeasures.update` make them: the centre of its
     real UAVs projected onto the route within ``R_det`` of the leader, its distance from the
     path (summed and the largest, m), the first sample it is past the last waypoint and its
-    arc length at the member's last sample (m)."""
+    arc length at the member's last sample (m). ``route``: the batch's route pieces."""
     p, uav_mask, mb = st.p, md.uav_mask, md.member[b]
     c0 = c1 = c2 = 0.0
     for i in range(p.shape[1]):  # in slot order, as numpy's sum over the UAV axis
@@ -181,7 +186,7 @@ def route_fold(b: int, k: int, md: Model, st: State, ms: Measures) -> None:
     n = float(max(mb.n_real, 1))
     c0, c1, c2 = c0 / n, c1 / n, c2 / n
     sigma_l, reach = st.sigma[b], mb.r_det
-    sigma, q, z = project(b, c0, c1, md.route, mb.pieces, sigma_l - reach, sigma_l + reach)
+    sigma, q, z = project(b, c0, c1, route, mb.pieces, sigma_l - reach, sigma_l + reach)
     cross = math.hypot(q, c2 - z)
     tot = ms.totals[b]
     tot.cross_sum += cross
@@ -193,8 +198,9 @@ def route_fold(b: int, k: int, md: Model, st: State, ms: Measures) -> None:
 
 
 @jit(inline=True)
-def record(b: int, k: int, st: State, wk: Work, rec: Recorder) -> None:
-    """Sample ``k`` of member ``b`` into its row of the recording, if it has one."""
+def record(b: int, k: int, st: State, wk: Work, rec: Recorder, route: Array | None) -> None:
+    """Sample ``k`` of member ``b`` into its row of the recording, if it has one (the leader's
+    arc length too where members fly routes: ``route`` not ``None``)."""
     s = rec.slot[k]
     if s < 0:
         return
@@ -210,5 +216,5 @@ def record(b: int, k: int, st: State, wk: Work, rec: Recorder) -> None:
         rec.leader_velocity[s, b, c] = wk.v_l[b, c]
     rec.mode[s, b] = wk.chi[b]
     rec.centre_error[s, b] = wk.e_c[b]
-    if rec.progress.shape[0] > 0:
+    if route is not None:
         rec.progress[s, b] = st.sigma[b]

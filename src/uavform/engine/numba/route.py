@@ -23,11 +23,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.engine.numba.obstacles import Obstacles, core_sides
-from uavform.engine.numba.terms import jit
+from uavform.engine.numba.terms import dot3, jit
 
 __all__ = [
     "ROUTE_FIELDS",
     "project",
+    "route_advance",
+    "route_course",
     "route_point",
     "route_sides",
     "route_tangent",
@@ -186,13 +188,14 @@ def _part_route_sides(
                       radius, hz, reach, lateral)  # fmt: skip
 
 
-@jit(inline=True)
+@jit()
 def route_sides(
     b: int, ob: Obstacles, rt: Array, count: int, sigma_l: float, reach: float, lateral: float
 ) -> tuple[bool, bool]:
     """``b_L``, ``b_R`` of eq. 5 along member ``b``'s route (its ``count`` pieces ``rt``), the
     leader at arc length ``sigma_l`` m: some part of some obstacle valid on the left, on the
-    right (:func:`_part_route_sides`); stops once both hold."""
+    right (:func:`_part_route_sides`); stops once both hold. A call of its own, not inlined:
+    the straight members' loops stay as small as they were."""
     pt = ob.part
     left = right = False
     for j in range(pt.shape[1]):
@@ -206,3 +209,35 @@ def route_sides(
         if left and right:
             break
     return left, right
+
+
+@jit()
+def route_course(
+    b: int, sigma: float, rt: Array, count: int, frame: Array, tangent: Array, rate: Array
+) -> None:
+    """Member ``b``'s course on its route at arc length ``sigma`` m, as
+    :meth:`~uavform.model.routes.Routes.course`: the level frame of the tangent into
+    ``frame[b]`` ``(B, 3, 3)`` (rows ``d_f``, ``d_r``, ``d_u``), the tangent into ``tangent[b]``
+    ``(B, 3)`` and the turn rate ``dψ/dσ`` 1/m into ``rate[b]`` ``(B,)``."""
+    t0, t1, t2 = route_tangent(b, sigma, rt, count)
+    flat = math.hypot(t0, t1)
+    f0, f1 = t0 / flat, t1 / flat
+    frame[b, 0, 0], frame[b, 0, 1], frame[b, 0, 2] = f0, f1, 0.0
+    frame[b, 1, 0], frame[b, 1, 1], frame[b, 1, 2] = -f1, f0, 0.0
+    frame[b, 2, 0], frame[b, 2, 1], frame[b, 2, 2] = 0.0, 0.0, 1.0
+    tangent[b, 0], tangent[b, 1], tangent[b, 2] = t0, t1, t2
+    rate[b] = route_turn_rate(b, sigma, rt, count)
+
+
+@jit()
+def route_advance(
+    b: int, sigma: float, w0: float, w1: float, w2: float, dt: float, rt: Array, count: int
+) -> tuple[float, float, float, float]:
+    """Member ``b``'s leader one sample on along its route, as
+    :func:`uavform.engine.course.advance_leader`: from arc length ``sigma`` m under ``v_l =
+    (w0, w1, w2)`` m/s for ``dt`` s, ``σ + (v_l · t̂) Δt`` (``t̂`` the tangent at ``σ``) and
+    the path's point there (m)."""
+    t0, t1, t2 = route_tangent(b, sigma, rt, count)
+    ahead = sigma + dot3(w0, w1, w2, t0, t1, t2) * dt
+    x0, x1, x2 = route_point(b, ahead, rt, count)
+    return ahead, x0, x1, x2

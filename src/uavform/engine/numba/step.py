@@ -67,25 +67,31 @@ PARALLEL_WORK = 20_000
 
 
 @jit()
-def _references(members: Index, times: Array, md: Model, st: State, wk: Work) -> None:
+def _references(
+    members: Index, times: Array, md: Model, st: State, wk: Work, route: Array | None
+) -> None:
     """Steps 1–3 (up to the leader speed) of ``members`` at ``times`` s ``(B,)`` into ``wk``,
-    one after the other."""
+    one after the other (``route``: the route pieces, ``None`` when no member flies one)."""
     for t in range(members.size):
-        references(members[t], times[members[t]], md, st, wk)
+        references(members[t], times[members[t]], md, st, wk, route)
 
 
 @jit(parallel=True)
-def _references_threaded(members: Index, times: Array, md: Model, st: State, wk: Work) -> None:
+def _references_threaded(
+    members: Index, times: Array, md: Model, st: State, wk: Work, route: Array | None
+) -> None:
     """Steps 1–3 of ``members``, spread over numba's threads."""
     for t in numba.prange(members.size):
-        _member_references(members[t], times[members[t]], md, st, wk)
+        _member_references(members[t], times[members[t]], md, st, wk, route)
 
 
 @jit()
-def _member_references(b: int, t: float, md: Model, st: State, wk: Work) -> None:
+def _member_references(
+    b: int, t: float, md: Model, st: State, wk: Work, route: Array | None
+) -> None:
     """:func:`~uavform.engine.numba.command.references` as a call of its own (a ``prange``
     body must not have it inlined, see :mod:`uavform.engine.numba.loop`)."""
-    references(b, t, md, st, wk)
+    references(b, t, md, st, wk, route)
 
 
 @jit()
@@ -96,12 +102,13 @@ def _commands(
     wk: Work,
     grid: Grid | None,
     tree: Tree | None,
+    route: Array | None,
     threads: int | None,
 ) -> None:
-    """Step 4 of ``members`` (searches and threads as for
+    """Step 4 of ``members`` (searches, route and threads as for
     :func:`uavform.engine.numba.loop.member_steps`)."""
     for t in range(members.size):
-        _lent_commands(members[t], md, st, wk, grid, tree, threads)
+        _lent_commands(members[t], md, st, wk, grid, tree, route, threads)
 
 
 @jit(parallel=True)
@@ -112,11 +119,12 @@ def _commands_threaded(
     wk: Work,
     grid: Grid | None,
     tree: Tree | None,
+    route: Array | None,
     none: None,
 ) -> None:
     """Step 4 of ``members``, spread over numba's threads (``none`` is ``None``)."""
     for t in numba.prange(members.size):
-        _lent_commands(members[t], md, st, wk, grid, tree, none)
+        _lent_commands(members[t], md, st, wk, grid, tree, route, none)
 
 
 @jit()
@@ -127,13 +135,15 @@ def _lent_commands(
     wk: Work,
     grid: Grid | None,
     tree: Tree | None,
+    route: Array | None,
     threads: int | None,
 ) -> None:
     """:func:`member_commands` of member ``b`` on borrowed views of the records (see
     :func:`uavform.engine.numba.loop._lent_steps` for why here)."""
     md, st, wk = lend(md, st, wk)
     grid, tree = lend_searches(grid, tree)
-    _member_commands(b, md, st, wk, grid, tree, threads)
+    pieces = None if route is None else md.route  # the borrowed view
+    _member_commands(b, md, st, wk, grid, tree, pieces, threads)
 
 
 @jit()
@@ -144,20 +154,24 @@ def _member_commands(
     wk: Work,
     grid: Grid | None,
     tree: Tree | None,
+    route: Array | None,
     threads: int | None,
 ) -> None:
     """Step 4 of member ``b`` with scratch of its own."""
-    member_commands(b, md, st, wk, grid, tree, scratch(), threads)
+    member_commands(b, md, st, wk, grid, tree, scratch(), threads, route)
 
 
 @jit()
-def _advance(md: Model, st: State, u: Array, v_l: Array, out: State) -> None:
+def _advance(
+    md: Model, st: State, u: Array, v_l: Array, out: State, route: Array | None
+) -> None:
     """Step 5 of every member under command ``u`` ``(B, N, 3)`` m/s² and leader velocity
-    ``v_l`` ``(B, 3)`` m/s, from ``st`` into ``out`` (a leader on a route along it)."""
+    ``v_l`` ``(B, 3)`` m/s, from ``st`` into ``out`` (a leader on a route along it; ``route``
+    the route pieces, ``None`` when no member flies one)."""
     for b in range(st.p.shape[0]):
         for t in range(-(-st.p.shape[1] // TASK_UAVS)):
             update_task(b, t, md, st, u, out)
-        advance_leader(b, md, st, v_l, out)
+        advance_leader(b, md, st, v_l, out, route)
 
 
 def _f64(a: Array) -> Array:
@@ -166,10 +180,11 @@ def _f64(a: Array) -> Array:
 
 
 def _wide(
-    members: Index, md: Model, st: State, wk: Work, grid: Grid | None, tree: Tree | None, _: None
-) -> None:
+    members: Index, md: Model, st: State, wk: Work, grid: Grid | None, tree: Tree | None,
+    route: Array | None, _: None,
+) -> None:  # fmt: skip
     """:func:`_commands` with the member's UAV tasks across threads."""
-    _commands(members, md, st, wk, grid, tree, numba.get_num_threads())
+    _commands(members, md, st, wk, grid, tree, route, numba.get_num_threads())
 
 
 class _Plan:
@@ -185,15 +200,17 @@ class _Plan:
         self.references: Callable[..., None] = (
             Choice(_references, _references_threaded) if spread else _references
         )
+        #: The route pieces where some member flies a route (``None``: no route code runs).
+        self.route = md.route if bool(md.member["route_on"].any()) else None
         self.runs: list[tuple[Callable[..., None], tuple[Any, ...]]] = []
-        for members, grid, tree, wide in groups(md, prep.tree):
+        for members, grid, tree, route, wide in groups(md, prep.tree):
             if wide:
                 run: Callable[..., None] = Choice(_commands, _wide)
             elif spread and members.size > 1:
                 run = Choice(_commands, _commands_threaded)
             else:
                 run = _commands
-            self.runs.append((run, (members, grid, tree)))
+            self.runs.append((run, (members, grid, tree, route)))
 
 
 def _work(md: Model) -> int:
@@ -240,7 +257,7 @@ def sample(
     st = State(_f64(p), _f64(v), _f64(p_l), _f64(o_prev), sigma)
     wk = make_work(P, prep.reach, md)
     times = k * P.dt  # as the reference forms t
-    plan.references(np.arange(P.batch, dtype=np.int64), _f64(times), md, st, wk)
+    plan.references(np.arange(P.batch, dtype=np.int64), _f64(times), md, st, wk, plan.route)
     speed = leader_speed(wk.e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)
     wk.v_l[:] = speed[:, None] * wk.tangent
     slot = None
@@ -250,8 +267,8 @@ def sample(
         frame = (wk.frame[:, 0], wk.frame[:, 1], wk.frame[:, 2])
         course = Course(frame, wk.tangent, sigma, wk.rate, P.routes)
         slot = slot_velocity(course, P.slot_velocity, speed, wk.v_l, wk.offset)
-    for run, (members, grid, tree) in plan.runs:
-        run(members, md, st, wk, grid, tree, None)
+    for run, (members, grid, tree, route) in plan.runs:
+        run(members, md, st, wk, grid, tree, route, None)
     return Sample(
         mode=wk.chi,
         offset_leader=wk.o_leader,
@@ -276,12 +293,13 @@ def advance_state(
     and ``progress`` σ_l m ``(B,)`` (``Sample.progress``; ``None``: every leader at its
     route's start). Returns the new state (``p``, ``v``, ``p_l``, ``sigma``; ``o_prev`` empty);
     the inputs are not changed."""
-    md = prepared(P).model
+    prep = prepared(P)
+    md = prep.model
     sigma = np.zeros(P.batch) if progress is None else _f64(progress)
     st = State(_f64(p), _f64(v), _f64(p_l), np.zeros((0, 0, 3)), sigma)
     out = State(np.empty_like(st.p), np.empty_like(st.v), np.empty_like(st.p_l), st.o_prev,
                 np.empty_like(sigma))  # fmt: skip
-    _advance(md, st, _f64(command), _f64(leader_velocity), out)
+    _advance(md, st, _f64(command), _f64(leader_velocity), out, _plan(prep).route)
     return out
 
 
