@@ -310,3 +310,16 @@ def test_check_memory_counts_route_batches_as_compiled() -> None:
     scenarios = _mixed_batch(0)
     assert engine._compiled("auto", BatchParams.from_scenarios(scenarios), False)
     engine.check_memory(scenarios, backend="numba")
+
+
+def test_route_builtins_run_compiled_and_match_numpy() -> None:
+    """``orbit``, ``urban-corner`` and ``zigzag-canyon`` in one batch, cut to 15, 18 and 20 s
+    (past the corner into the street, and the canyon's first bend; members of different
+    durations and worlds: padded): the compiled runs equal the reference's, arrays and
+    measures, and the street and the canyon do put the formation in single file."""
+    cut = {"orbit": 15.0, "urban-corner": 18.0, "zigzag-canyon": 20.0}
+    scenarios = [load_scenario(n, {"simulation.duration": d}) for n, d in cut.items()]
+    assert engine._compiled("auto", BatchParams.from_scenarios(scenarios), False)
+    a, _ = assert_batch_matches_numpy(scenarios)
+    assert all(run.provenance["backend"] == "numba" for run in a)
+    assert all(run.metrics()["single_file_fraction"] > 0.0 for run in a[1:])

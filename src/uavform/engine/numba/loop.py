@@ -1,19 +1,20 @@
 """The whole run of docs/model.md as one compiled time loop per member (the ``numba`` backend).
 
 Contract: :func:`run_compiled` gives what :func:`uavform.engine.loop.run_batch` gives — the
-recorded samples and the measures of every sample — for every plain ``BatchParams``. The
-time loop is :func:`member_steps`: for each sample of one member, the references, the leader
-speed, the member's grid (if it uses one), the commands (:func:`member_commands`), the
-measures, the recording and the update, all compiled; Python sees the batch only between
-chunks of samples (progress callback, the choice of threads). A member's UAV loops run in
-tasks of :data:`~uavform.engine.numba.records.TASK_UAVS` UAVs: one after
+recorded samples and the measures of every sample — for every plain ``BatchParams``, straight
+or on routes. The time loop is :func:`member_steps`: for each sample of one member, the
+references (on a route, its course and the flag along it), the leader speed, the member's
+grid (if it uses one), the commands (:func:`member_commands`), the measures (a route's too),
+the recording and the update (the leader along its route), all compiled; Python sees the
+batch only between chunks of samples (progress callback, the choice of threads). A member's
+UAV loops run in tasks of :data:`~uavform.engine.numba.records.TASK_UAVS` UAVs: one after
 the other, or — for a member of more than :data:`UAV_PARALLEL` UAVs — across threads; small
 members are spread over the threads instead, whole. Members share nothing, so every split
 gives the same numbers.
 
-The leader speed's ``exp`` is the C library's, which differs from numpy's in the last bit for
-a few per cent of its arguments: a run equals the reference to within rounding (the tests
-hold it to 1e-12 of each quantity's scale), not bit for bit.
+The leader speed's ``exp`` (and a route's ``atan2``) is the C library's, which differs from
+numpy's in the last bit for a few per cent of its arguments: a run equals the reference to
+within rounding (the tests hold it to 1e-12 of each quantity's scale), not bit for bit.
 """
 
 from __future__ import annotations
@@ -466,12 +467,12 @@ def run_compiled(
         k_lo = k_hi
         if progress is not None:
             progress(k_hi, K1)
-    route = None
+    on_route = None
     if P.routes is not None:
         totals = {name: ms.totals[name] for name in RouteMeasures.TOTALS}
-        route = RouteMeasures.from_totals(P.routes, P.dt, P.steps_each, totals)
+        on_route = RouteMeasures.from_totals(P.routes, P.dt, P.steps_each, totals)
     return MetricsAccumulator.from_totals(
-        P.dt, P.steps_each, P.uav_mask, ms.totals, ms.mode, ms.pos_err_max, route
+        P.dt, P.steps_each, P.uav_mask, ms.totals, ms.mode, ms.pos_err_max, on_route
     )
 
 

@@ -121,7 +121,8 @@ PART = np.dtype(
 
 
 class Model(NamedTuple):
-    """What the model reads, constant over a run (m, leader frame for offsets)."""
+    """What the model reads, constant over a run (m, leader frame for offsets); ``frame`` is
+    the heading's (a member on a route turns it: :attr:`Work.frame`)."""
 
     member: NDArray[np.void]  # (B,) MEMBER
     frame: Array  # (B, 3, 3) rows d_f, d_r, d_u

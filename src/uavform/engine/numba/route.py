@@ -108,7 +108,8 @@ def route_turn_rate(b: int, sigma: float, rt: Array, count: int) -> float:
     c0, c1 = rt[b, k, _C], rt[b, k, _C + 1]
     t0, t1 = -s * a0 + c * c0, -s * a1 + c * c1
     d0, d1 = -(c * a0 + s * c0) / r, -(c * a1 + s * c1) / r
-    return (t0 * d1 - t1 * d0) / (t0 * t0 + t1 * t1)
+    rate: float = (t0 * d1 - t1 * d0) / (t0 * t0 + t1 * t1)
+    return rate
 
 
 @jit(inline=True)

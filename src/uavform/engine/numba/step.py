@@ -8,8 +8,11 @@ itself (a learning environment: reset, then ``advance_with`` its own commands). 
 the whole-run loop's (:mod:`uavform.engine.numba.loop`): the same member phases and the one
 per-UAV command of :mod:`uavform.engine.numba.command`. One thing differs: a sample here is
 two compiled phases around numpy's ``exp`` (:func:`uavform.model.leader.leader_speed`), so
-that it equals the reference bit for bit (the tests hold it to 1e-12), where the whole-run
-loop takes the C library's ``exp``.
+that a straight one equals the reference bit for bit (the tests hold it to 1e-12), where the
+whole-run loop takes the C library's ``exp``; on a route the projections take the C
+library's ``atan2`` (see :mod:`uavform.engine.numba.route`). A leader on a route is where its
+arc length ``progress`` says (:func:`sample`, :func:`advance_state`), which the caller
+carries from sample to sample (``Sample.progress``, ``State.sigma``).
 
 Importing this module compiles nothing (the kernels compile on first use and are cached on
 disk); it raises ``ImportError`` when numba is missing, which the engine's ``"auto"`` uses.
@@ -162,9 +165,7 @@ def _member_commands(
 
 
 @jit()
-def _advance(
-    md: Model, st: State, u: Array, v_l: Array, out: State, route: Array | None
-) -> None:
+def _advance(md: Model, st: State, u: Array, v_l: Array, out: State, route: Array | None) -> None:
     """Step 5 of every member under command ``u`` ``(B, N, 3)`` m/s² and leader velocity
     ``v_l`` ``(B, 3)`` m/s, from ``st`` into ``out`` (a leader on a route along it; ``route``
     the route pieces, ``None`` when no member flies one)."""
