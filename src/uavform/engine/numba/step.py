@@ -8,8 +8,11 @@ itself (a learning environment: reset, then ``advance_with`` its own commands). 
 the whole-run loop's (:mod:`uavform.engine.numba.loop`): the same member phases and the one
 per-UAV command of :mod:`uavform.engine.numba.command`. One thing differs: a sample here is
 two compiled phases around numpy's ``exp`` (:func:`uavform.model.leader.leader_speed`), so
-that it equals the reference bit for bit (the tests hold it to 1e-12), where the whole-run
-loop takes the C library's ``exp``.
+that a straight one equals the reference bit for bit (the tests hold it to 1e-12), where the
+whole-run loop takes the C library's ``exp``; on a route the projections take the C
+library's ``atan2`` (see :mod:`uavform.engine.numba.route`). A leader on a route is where its
+arc length ``progress`` says (:func:`sample`, :func:`advance_state`), which the caller
+carries from sample to sample (``Sample.progress``, ``State.sigma``).
 
 Importing this module compiles nothing (the kernels compile on first use and are cached on
 disk); it raises ``ImportError`` when numba is missing, which the engine's ``"auto"`` uses.
@@ -25,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
-from uavform.engine.numba.command import references, scratch, update_task
+from uavform.engine.numba.command import advance_leader, references, scratch, update_task
 from uavform.engine.numba.loop import Choice, groups, member_commands
 from uavform.engine.numba.neighbours import Grid
 from uavform.engine.numba.obstacle_tree import Tree
@@ -46,6 +49,7 @@ from uavform.engine.numba.records import (
 from uavform.engine.numba.terms import jit
 from uavform.engine.sample import Sample
 from uavform.model.leader import leader_speed
+from uavform.model.routes import Course, slot_velocity
 
 __all__ = [
     "ALL_PAIRS_OBSTACLES",
@@ -53,6 +57,7 @@ __all__ = [
     "Sample",
     "Search",
     "advance",
+    "advance_state",
     "advance_with",
     "sample",
 ]
@@ -65,25 +70,31 @@ PARALLEL_WORK = 20_000
 
 
 @jit()
-def _references(members: Index, times: Array, md: Model, st: State, wk: Work) -> None:
+def _references(
+    members: Index, times: Array, md: Model, st: State, wk: Work, route: Array | None
+) -> None:
     """Steps 1–3 (up to the leader speed) of ``members`` at ``times`` s ``(B,)`` into ``wk``,
-    one after the other."""
+    one after the other (``route``: the route pieces, ``None`` when no member flies one)."""
     for t in range(members.size):
-        references(members[t], times[members[t]], md, st, wk)
+        references(members[t], times[members[t]], md, st, wk, route)
 
 
 @jit(parallel=True)
-def _references_threaded(members: Index, times: Array, md: Model, st: State, wk: Work) -> None:
+def _references_threaded(
+    members: Index, times: Array, md: Model, st: State, wk: Work, route: Array | None
+) -> None:
     """Steps 1–3 of ``members``, spread over numba's threads."""
     for t in numba.prange(members.size):
-        _member_references(members[t], times[members[t]], md, st, wk)
+        _member_references(members[t], times[members[t]], md, st, wk, route)
 
 
 @jit()
-def _member_references(b: int, t: float, md: Model, st: State, wk: Work) -> None:
+def _member_references(
+    b: int, t: float, md: Model, st: State, wk: Work, route: Array | None
+) -> None:
     """:func:`~uavform.engine.numba.command.references` as a call of its own (a ``prange``
     body must not have it inlined, see :mod:`uavform.engine.numba.loop`)."""
-    references(b, t, md, st, wk)
+    references(b, t, md, st, wk, route)
 
 
 @jit()
@@ -94,12 +105,13 @@ def _commands(
     wk: Work,
     grid: Grid | None,
     tree: Tree | None,
+    route: Array | None,
     threads: int | None,
 ) -> None:
-    """Step 4 of ``members`` (searches and threads as for
+    """Step 4 of ``members`` (searches, route and threads as for
     :func:`uavform.engine.numba.loop.member_steps`)."""
     for t in range(members.size):
-        _lent_commands(members[t], md, st, wk, grid, tree, threads)
+        _lent_commands(members[t], md, st, wk, grid, tree, route, threads)
 
 
 @jit(parallel=True)
@@ -110,11 +122,12 @@ def _commands_threaded(
     wk: Work,
     grid: Grid | None,
     tree: Tree | None,
+    route: Array | None,
     none: None,
 ) -> None:
     """Step 4 of ``members``, spread over numba's threads (``none`` is ``None``)."""
     for t in numba.prange(members.size):
-        _lent_commands(members[t], md, st, wk, grid, tree, none)
+        _lent_commands(members[t], md, st, wk, grid, tree, route, none)
 
 
 @jit()
@@ -125,13 +138,15 @@ def _lent_commands(
     wk: Work,
     grid: Grid | None,
     tree: Tree | None,
+    route: Array | None,
     threads: int | None,
 ) -> None:
     """:func:`member_commands` of member ``b`` on borrowed views of the records (see
     :func:`uavform.engine.numba.loop._lent_steps` for why here)."""
     md, st, wk = lend(md, st, wk)
     grid, tree = lend_searches(grid, tree)
-    _member_commands(b, md, st, wk, grid, tree, threads)
+    pieces = None if route is None else md.route  # the borrowed view
+    _member_commands(b, md, st, wk, grid, tree, pieces, threads)
 
 
 @jit()
@@ -142,21 +157,22 @@ def _member_commands(
     wk: Work,
     grid: Grid | None,
     tree: Tree | None,
+    route: Array | None,
     threads: int | None,
 ) -> None:
     """Step 4 of member ``b`` with scratch of its own."""
-    member_commands(b, md, st, wk, grid, tree, scratch(), threads)
+    member_commands(b, md, st, wk, grid, tree, scratch(), threads, route)
 
 
 @jit()
-def _advance(md: Model, st: State, u: Array, v_l: Array, out: State) -> None:
+def _advance(md: Model, st: State, u: Array, v_l: Array, out: State, route: Array | None) -> None:
     """Step 5 of every member under command ``u`` ``(B, N, 3)`` m/s² and leader velocity
-    ``v_l`` ``(B, 3)`` m/s, from ``st`` into ``out``."""
+    ``v_l`` ``(B, 3)`` m/s, from ``st`` into ``out`` (a leader on a route along it; ``route``
+    the route pieces, ``None`` when no member flies one)."""
     for b in range(st.p.shape[0]):
         for t in range(-(-st.p.shape[1] // TASK_UAVS)):
             update_task(b, t, md, st, u, out)
-        for a in range(3):
-            out.p_l[b, a] = st.p_l[b, a] + v_l[b, a] * md.member[b].dt
+        advance_leader(b, md, st, v_l, out, route)
 
 
 def _f64(a: Array) -> Array:
@@ -165,10 +181,11 @@ def _f64(a: Array) -> Array:
 
 
 def _wide(
-    members: Index, md: Model, st: State, wk: Work, grid: Grid | None, tree: Tree | None, _: None
-) -> None:
+    members: Index, md: Model, st: State, wk: Work, grid: Grid | None, tree: Tree | None,
+    route: Array | None, _: None,
+) -> None:  # fmt: skip
     """:func:`_commands` with the member's UAV tasks across threads."""
-    _commands(members, md, st, wk, grid, tree, numba.get_num_threads())
+    _commands(members, md, st, wk, grid, tree, route, numba.get_num_threads())
 
 
 class _Plan:
@@ -184,15 +201,17 @@ class _Plan:
         self.references: Callable[..., None] = (
             Choice(_references, _references_threaded) if spread else _references
         )
+        #: The route pieces where some member flies a route (``None``: no route code runs).
+        self.route = md.route if bool(md.member["route_on"].any()) else None
         self.runs: list[tuple[Callable[..., None], tuple[Any, ...]]] = []
-        for members, grid, tree, wide in groups(md, prep.tree):
+        for members, grid, tree, route, wide in groups(md, prep.tree):
             if wide:
                 run: Callable[..., None] = Choice(_commands, _wide)
             elif spread and members.size > 1:
                 run = Choice(_commands, _commands_threaded)
             else:
                 run = _commands
-            self.runs.append((run, (members, grid, tree)))
+            self.runs.append((run, (members, grid, tree, route)))
 
 
 def _work(md: Model) -> int:
@@ -217,10 +236,11 @@ def _plan(prep: Prepared) -> _Plan:
 
 def sample(
     P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array, *, search: Search = "auto",
-    k: int = 0,
+    k: int = 0, progress: Array | None = None,
 ) -> Sample:  # fmt: skip
     """Steps 1–4 of docs/model.md at sample ``k`` (time ``k Δt``, where moving obstacles
-    are); as :func:`uavform.engine.reference.sample`.
+    are), each leader at arc length ``progress`` m ``(B,)`` along its route (``None``: at
+    its start); as :func:`uavform.engine.reference.sample`.
 
     ``p`` m, ``v`` m/s: ``(B, N, 3)``; ``p_l`` m ``(B, 3)``; ``o_prev`` = O(k−1), m, leader
     frame, ``(B, N, 3)``. ``search`` picks the neighbour search: ``"auto"`` (all pairs up to
@@ -234,13 +254,22 @@ def sample(
     plan, md = _plan(prep), prep.model
     if not 0 <= k <= P.steps and bool(np.any(md.member["moving"] & md.member["use_tree"])):
         raise ValueError(f"`k` must be within 0 … {P.steps} for moving obstacles (got {k})")
-    st = State(_f64(p), _f64(v), _f64(p_l), _f64(o_prev))
+    sigma = np.zeros(P.batch) if progress is None else _f64(progress).copy()
+    st = State(_f64(p), _f64(v), _f64(p_l), _f64(o_prev), sigma)
     wk = make_work(P, prep.reach, md)
     times = k * P.dt  # as the reference forms t
-    plan.references(np.arange(P.batch, dtype=np.int64), _f64(times), md, st, wk)
-    wk.v_l[:] = leader_speed(wk.e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)[:, None] * P.d_f
-    for run, (members, grid, tree) in plan.runs:
-        run(members, md, st, wk, grid, tree, None)
+    plan.references(np.arange(P.batch, dtype=np.int64), _f64(times), md, st, wk, plan.route)
+    speed = leader_speed(wk.e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)
+    wk.v_l[:] = speed[:, None] * wk.tangent
+    slot = None
+    if P.routes is not None:  # the slots' rigid-body velocity, where the followers track it
+        assert P.slot_velocity is not None  # set with the routes
+        wk.omega[:] = np.where(P.slot_velocity, speed * wk.rate, 0.0)
+        frame = (wk.frame[:, 0], wk.frame[:, 1], wk.frame[:, 2])
+        course = Course(frame, wk.tangent, sigma, wk.rate, P.routes)
+        slot = slot_velocity(course, P.slot_velocity, speed, wk.v_l, wk.offset)
+    for run, (members, grid, tree, route) in plan.runs:
+        run(members, md, st, wk, grid, tree, route, None)
     return Sample(
         mode=wk.chi,
         offset_leader=wk.o_leader,
@@ -250,26 +279,44 @@ def sample(
         command=wk.u,
         min_separation=wk.min_sep,
         clearance=wk.clear,
+        slot_velocity=slot,
+        progress=None if P.routes is None else sigma,
     )
 
 
+def advance_state(
+    P: BatchParams, p: Array, v: Array, p_l: Array, command: Array, leader_velocity: Array,
+    progress: Array | None = None,
+) -> State:  # fmt: skip
+    """Step 5 of docs/model.md under any command: ``command`` ``(B, N, 3)`` m/s² (a driver's
+    own, or :attr:`Sample.command`), ``leader_velocity`` ``(B, 3)`` m/s
+    (``Sample.leader_velocity``), state ``p`` m, ``v`` m/s ``(B, N, 3)``, ``p_l`` m ``(B, 3)``
+    and ``progress`` σ_l m ``(B,)`` (``Sample.progress``; ``None``: every leader at its
+    route's start). Returns the new state (``p``, ``v``, ``p_l``, ``sigma``; ``o_prev`` empty);
+    the inputs are not changed."""
+    prep = prepared(P)
+    md = prep.model
+    sigma = np.zeros(P.batch) if progress is None else _f64(progress)
+    st = State(_f64(p), _f64(v), _f64(p_l), np.zeros((0, 0, 3)), sigma)
+    out = State(np.empty_like(st.p), np.empty_like(st.v), np.empty_like(st.p_l), st.o_prev,
+                np.empty_like(sigma))  # fmt: skip
+    _advance(md, st, _f64(command), _f64(leader_velocity), out, _plan(prep).route)
+    return out
+
+
 def advance_with(
-    P: BatchParams, p: Array, v: Array, p_l: Array, command: Array, leader_velocity: Array
-) -> tuple[Array, Array, Array]:
-    """Step 5 of docs/model.md under any command: ``command`` ``(B, N, 3)`` m/s² (a driver's own,
-    or :attr:`Sample.command`), ``leader_velocity`` ``(B, 3)`` m/s (``Sample.leader_velocity``),
-    state ``p`` m, ``v`` m/s ``(B, N, 3)``, ``p_l`` m ``(B, 3)``. Returns the new
-    ``(p, v, p_l)``; the inputs are not changed."""
-    md = prepared(P).model
-    st = State(_f64(p), _f64(v), _f64(p_l), np.zeros((0, 0, 3)))
-    out = State(np.empty_like(st.p), np.empty_like(st.v), np.empty_like(st.p_l), st.o_prev)
-    _advance(md, st, _f64(command), _f64(leader_velocity), out)
+    P: BatchParams, p: Array, v: Array, p_l: Array, command: Array, leader_velocity: Array,
+    progress: Array | None = None,
+) -> tuple[Array, Array, Array]:  # fmt: skip
+    """The new ``(p, v, p_l)`` of :func:`advance_state` (same arguments)."""
+    out = advance_state(P, p, v, p_l, command, leader_velocity, progress)
     return out.p, out.v, out.p_l
 
 
 def advance(
     P: BatchParams, p: Array, v: Array, p_l: Array, s: Sample
 ) -> tuple[Array, Array, Array]:
-    """Step 5 of docs/model.md: the speed-bounded update to sample ``k+1`` under ``s.command``;
-    returns ``(p, v, p_l)`` (see :func:`advance_with` for a command of one's own)."""
-    return advance_with(P, p, v, p_l, s.command, s.leader_velocity)
+    """Step 5 of docs/model.md: the speed-bounded update to sample ``k+1`` under ``s.command``
+    (a leader on a route along it, from ``s.progress``); returns ``(p, v, p_l)`` (see
+    :func:`advance_with` for a command of one's own)."""
+    return advance_with(P, p, v, p_l, s.command, s.leader_velocity, s.progress)
