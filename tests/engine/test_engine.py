@@ -40,8 +40,11 @@ RTOL, ATOL = 1e-9, 1e-9
 
 
 def _arrays(run: Run) -> list[str]:
-    """The recorded arrays of ``run`` (``progress`` only on a route)."""
-    return [n for n in ARRAYS if n != "progress" or run.scenario.leader.route is not None]
+    """The recorded arrays of ``run`` (``progress`` only on a route, the attitude only for a
+    vehicle that has one)."""
+    point = run.scenario.vehicle.point_mass
+    return [n for n in ARRAYS if (n != "progress" or run.scenario.leader.route is not None)
+            and (n not in ("attitude", "thrust") or not point)]  # fmt: skip
 
 
 # -- an independent reference of one sample ----------------------------------------------------

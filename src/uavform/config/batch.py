@@ -18,6 +18,7 @@ from uavform.config.controller_batch import VariantParams
 from uavform.config.disturbance_batch import DisturbanceParams
 from uavform.config.obstacle_batch import ObstacleParams
 from uavform.config.scenario import Scenario
+from uavform.config.vehicle_batch import VehicleParams
 from uavform.model.geometry import leader_frame
 from uavform.model.route import RoutePath
 from uavform.model.routes import Routes
@@ -44,7 +45,8 @@ class BatchParams:
     ``routes``: the members' ``[leader] route`` paths (``None`` when no member has one;
     ``routes.on`` marks those that do), and ``slot_velocity`` ``(B,)``: the members whose
     followers track their slot's rigid-body velocity on the route (``control.follower_velocity
-    = "slot"``; ``None`` without routes).
+    = "slot"``; ``None`` without routes). ``vehicles``: the members' ``[vehicle]`` (``None``
+    when every member flies the point mass).
     """
 
     dt: Array
@@ -81,6 +83,7 @@ class BatchParams:
     disturbances: DisturbanceParams | None = None
     routes: Routes | None = None
     slot_velocity: NDArray[np.bool_] | None = None
+    vehicles: VehicleParams | None = None
 
     @property
     def controller_plain(self) -> bool:
@@ -177,6 +180,7 @@ class BatchParams:
             obstacles=obstacles,
             variant=VariantParams.from_scenarios(scenarios),
             disturbances=DisturbanceParams.from_scenarios(scenarios),
+            vehicles=VehicleParams.from_scenarios(scenarios),
             routes=routes,
             slot_velocity=slot,
         )

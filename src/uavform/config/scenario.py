@@ -46,6 +46,7 @@ from uavform.config.sections import (
     Simulation,
     _Section,
 )
+from uavform.config.vehicle_options import VehicleOptions, vehicle_problems
 
 __all__ = [
     "Scenario",
@@ -143,6 +144,7 @@ class Scenario(_Section):
     reference: Reference | None = None
     controller: ControllerOptions = ControllerOptions()  # variants beyond the paper, all off
     disturbances: Disturbances | None = None  # absent = the model of docs/model.md exactly
+    vehicle: VehicleOptions = VehicleOptions()  # the point mass of docs/model.md by default
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -154,6 +156,9 @@ class Scenario(_Section):
             self.disturbances, self.formation.count, self.simulation.duration
         )
         problems += _filter_problems(self.controller, self.obstacles)
+        D = self.disturbances
+        lag = 0.0 if D is None or D.actuator is None else D.actuator.lag
+        problems += vehicle_problems(self.vehicle, self.simulation.dt, lag)
         if problems:
             raise CrossFieldError(problems)
         return self
@@ -193,6 +198,8 @@ class Scenario(_Section):
             # all off: left out, so that a plain scenario's resolved file (and a sweep's run
             # ids, hashes of it) stay what they were before the section existed
             del data["controller"]
+        if self.vehicle == VehicleOptions():
+            del data["vehicle"]  # the point mass: left out, for the same reason
         return data
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:

@@ -80,6 +80,10 @@ class CompiledModel:
             raise ValueError(f"`command` must have shape {m.sample.command.shape} (got {u.shape})")
         return dataclasses.replace(m, sample=dataclasses.replace(m.sample, command=u))
 
+    def attitude(self) -> None:
+        """The point mass has no attitude."""
+        return None
+
     def advance(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> tuple[Array, Array, Array]:
         """The state at ``k + 1`` (eq. 14) under the sample's command; the leaders' arc
         lengths move with them."""

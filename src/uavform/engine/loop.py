@@ -32,7 +32,7 @@ from uavform.engine.recording import Recording, recorded_steps, runs_from_record
 from uavform.engine.stepper import Progress, Stepper
 from uavform.results.run import Run
 from uavform.vehicles.contract import Vehicle
-from uavform.vehicles.point_mass import LaggedPointMass, PointMass
+from uavform.vehicles.fleet import builtin_vehicle
 from uavform.world.contract import World
 from uavform.world.shapes import builtin_world
 
@@ -57,7 +57,7 @@ def _compiled(name: str, params: BatchParams, custom: bool) -> bool:
     model, and numba asked for (``numba``) or installed (``auto``)."""
     if name not in ("auto", *BACKENDS):
         raise ValueError(f"`backend` must be one of auto, {', '.join(BACKENDS)} (got {name!r})")
-    if name == "numpy" or custom or not params.plain:
+    if name == "numpy" or custom or not params.plain or params.vehicles is not None:
         # the compiled kernels are the built-in model only: anything else runs on the
         # reference path, whichever backend was asked for
         return False
@@ -83,6 +83,7 @@ def check_memory(
         raise ValueError(f"`every` must be >= 1 (got {record_every})")
     disturbed = DisturbanceParams.from_scenarios(scenarios) is not None
     plain = VariantParams.from_scenarios(scenarios).plain and not disturbed
+    plain = plain and all(s.vehicle.point_mass for s in scenarios)
     numba = backend != "numpy" and plain and not custom and _numba_installed()
     n = max(s.formation.count for s in scenarios)
     # the numpy path holds (B, N, M, S) arrays: obstacle slots times parts per obstacle
@@ -107,8 +108,9 @@ def _numba_installed() -> bool:
 
 
 def _vehicle(params: BatchParams, vehicle: Vehicle | None) -> Vehicle:
-    """The vehicle of a batch: the given one, or the point mass — behind the actuator lag
-    when the batch is disturbed (docs/model.md, "Actuator lag")."""
+    """The vehicle of a batch: the given one, or the one each member's ``[vehicle]`` names
+    (the point mass by default, behind the actuator lag when the batch is disturbed;
+    docs/model.md, "Actuator lag")."""
     D = params.disturbances
     if vehicle is not None:
         if D is not None and D.lag.any():
@@ -116,8 +118,13 @@ def _vehicle(params: BatchParams, vehicle: Vehicle | None) -> Vehicle:
                 "`vehicle`: [disturbances.actuator] lag is the lagged point mass; "
                 "with a vehicle of your own, model the lag in it"
             )
+        if params.vehicles is not None:
+            raise ValueError(
+                "`vehicle`: the scenarios' [vehicle] sections name a model; with a vehicle of "
+                "your own, leave them out"
+            )
         return vehicle
-    return PointMass() if D is None else LaggedPointMass()
+    return builtin_vehicle(params)
 
 
 def make_stepper(

@@ -30,12 +30,13 @@ from uavform.controllers.contract import (
 from uavform.disturbances.layer import DisturbanceLayer
 from uavform.engine.course import advance_leader, course_at
 from uavform.engine.sample import Sample
+from uavform.engine.state import initial_state
 from uavform.model.forces import exact_views, tracking_term
 from uavform.model.geometry import min_pair_distance
 from uavform.model.routes import Course
 from uavform.results.accumulator import SampleMeasures, UavReducer, close_pairs
 from uavform.results.route_measures import centre_on_route
-from uavform.vehicles.contract import Vehicle, VehicleStep
+from uavform.vehicles.contract import Attitude, Vehicle, VehicleStep
 from uavform.world.contract import World
 
 if TYPE_CHECKING:
@@ -117,6 +118,9 @@ class SampleModel(Protocol):
     def advance(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> tuple[Array, Array, Array]:
         """The state at ``k + 1``."""
 
+    def attitude(self) -> Attitude | None:
+        """The UAVs' attitude at the current sample (``None``: the vehicle has none)."""
+
 
 def measure_sample(
     P: BatchParams,
@@ -191,6 +195,8 @@ class ReferenceModel:
         self.controller.reset(Setup(scenarios=tuple(scenarios), params=self.P, world=self.world))
         self.progress = np.zeros(self.P.batch)  # σ_l: every leader at its route's start
         self.vehicle.reset(self.P)
+        p, v, _ = initial_state(self.P)
+        self.vehicle.begin(p, v)
         if self.dist is not None:
             self.dist = DisturbanceLayer(self.P, self.world, self.dist.rec.failed.shape[0])
 
@@ -275,6 +281,10 @@ class ReferenceModel:
             keep = ~self.dist.failed
         return measure_sample(self.P, self.reducer, (p, v, p_l), m.sample, m.tracking,
                               m.present, keep)  # fmt: skip
+
+    def attitude(self) -> Attitude | None:
+        """The vehicle's attitude at the current sample (see :meth:`Vehicle.attitude`)."""
+        return self.vehicle.attitude()
 
     def advance(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> tuple[Array, Array, Array]:
         """Commit sample ``m``'s step: ``(p, v, p_l)`` at ``k + 1``."""

@@ -49,7 +49,10 @@ class Recording:
     the controller's named diagnostics ``(S, B, …)``; ``disturbance`` the disturbance layer
     of a disturbed batch (else ``None``); ``backend`` the backend that ran (``numpy`` or
     ``numba``) and ``controller`` the controller's name; ``progress`` ``(S, B)`` m: each leader's
-    arc length along its route (``None`` when no member flies one).
+    arc length along its route (``None`` when no member flies one); ``attitude`` ``(S, B, N, 3)``
+    rad roll, pitch, yaw and ``thrust`` ``(S, B, N)`` m/s² per unit mass, when a member's
+    vehicle has them (``None`` when every member flies the point mass; ``NaN`` for one that
+    does).
     """
 
     steps: NDArray[np.int64]
@@ -68,6 +71,8 @@ class Recording:
     backend: str = "numpy"
     controller: str = PAPER_CONTROLLER
     progress: Array | None = None
+    attitude: Array | None = None
+    thrust: Array | None = None
 
     @classmethod
     def empty(cls, params: BatchParams, steps: NDArray[np.int64], every: int) -> Recording:
@@ -88,6 +93,8 @@ class Recording:
                 params.dt, params.steps_each, params.uav_mask, params.routes
             ),
             progress=None if params.routes is None else np.empty((S, B)),
+            attitude=None if params.vehicles is None else np.full((S, B, N, 3), np.nan),
+            thrust=None if params.vehicles is None else np.full((S, B, N), np.nan),
         )
 
     def keep_diagnostics(self, slot: int, diagnostics: Mapping[str, NDArray[Any]]) -> None:
@@ -128,6 +135,9 @@ def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[R
         if dist is not None:
             summary.update(dist.metrics.result(b))
         diagnostics = {name: pick(a, a.ndim > 2) for name, a in rec.diagnostics.items()}
+        point = sc.vehicle.point_mass
+        attitude = None if point else rec.attitude
+        thrust = None if point else rec.thrust
         out.append(
             Run(
                 scenario=sc,
@@ -148,6 +158,8 @@ def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[R
                 progress=None
                 if rec.progress is None or sc.leader.route is None
                 else pick(rec.progress),
+                attitude=None if attitude is None else pick(attitude, True),
+                thrust=None if thrust is None else pick(thrust, True),
             )
         )
     return out

@@ -125,6 +125,10 @@ class Stepper:
         rec.mode[i], rec.centre_error[i] = s.mode, s.centre_error
         if rec.progress is not None:
             rec.progress[i] = s.progress
+        if rec.attitude is not None and rec.thrust is not None:
+            att = self.model.attitude()
+            if att is not None:
+                rec.attitude[i], rec.thrust[i] = att.angles, att.thrust
         if m.diagnostics:
             rec.keep_diagnostics(i, m.diagnostics)
         dist = rec.disturbance

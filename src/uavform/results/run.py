@@ -67,6 +67,11 @@ class Run:
             ``provenance``; ``None`` when unknown (a run built by hand, an older folder).
         progress: on a route, the leader's arc length along it ``σ_l(k)``, m, ``(K+1,)``
             (``None`` without a route); the Parquet column ``sigma``.
+        attitude: the body's roll, pitch and yaw, rad, ``(K+1, N, 3)``, when the vehicle has
+            an attitude (``[vehicle] model`` other than the point mass; else ``None``); the
+            Parquet columns ``roll``, ``pitch``, ``yaw`` (and ``tilt``, derived).
+        thrust: the collective thrust per unit mass, m/s², ``(K+1, N)``, with ``attitude``;
+            the Parquet column ``thrust``.
     """
 
     scenario: Scenario
@@ -85,6 +90,8 @@ class Run:
     diagnostics: dict[str, NDArray[Any]] = field(default_factory=dict)
     provenance: dict[str, Any] | None = None
     progress: Array | None = None
+    attitude: Array | None = None
+    thrust: Array | None = None
 
     def __post_init__(self) -> None:
         if self.step is None:
@@ -95,6 +102,16 @@ class Run:
     def count(self) -> int:
         """``N``, the number of follower UAVs."""
         return int(self.position.shape[1])
+
+    @property
+    def tilt(self) -> Array | None:
+        """The thrust axis's angle from the vertical, rad ``(K+1, N)``: ``acos(cos φ cos θ)``
+        (``None`` without an attitude)."""
+        if self.attitude is None:
+            return None
+        c = np.cos(self.attitude[..., 0]) * np.cos(self.attitude[..., 1])
+        tilt: Array = np.arccos(np.clip(c, -1.0, 1.0))
+        return tilt
 
     @property
     def desired_position(self) -> Array:
@@ -148,6 +165,11 @@ class Run:
         if self.progress is not None:
             cols["sigma"] = rep(self.progress)
             order += ("sigma",)
+        if self.attitude is not None and self.thrust is not None:
+            flat = self.attitude.reshape(-1, 3)
+            cols.update(roll=flat[:, 0], pitch=flat[:, 1], yaw=flat[:, 2],
+                        thrust=self.thrust.reshape(-1), tilt=self.tilt.reshape(-1))  # type: ignore[union-attr]  # fmt: skip
+            order += ATTITUDE_COLUMNS
         table = {name: cols[name] for name in order}
         table.update(_diagnostic_columns(self.diagnostics, n))
         return pa.table(table)
@@ -198,7 +220,26 @@ class Run:
                 if "sigma" in table.column_names
                 else None
             ),
+            **_attitude(table, n_t, n),
         )
+
+
+#: The Parquet columns of a vehicle with an attitude (rad, rad, rad, m/s², rad).
+ATTITUDE_COLUMNS = ("roll", "pitch", "yaw", "thrust", "tilt")
+
+
+def _attitude(table: pa.Table, n_t: int, n: int) -> dict[str, Array | None]:
+    """``attitude`` ``(K+1, N, 3)`` and ``thrust`` ``(K+1, N)`` from the table's columns
+    (both ``None`` when it has none; ``tilt`` is derived, not read)."""
+    names = table.column_names
+    if not all(c in names for c in ATTITUDE_COLUMNS[:4]):
+        return {"attitude": None, "thrust": None}
+    angles = [table.column(c).to_numpy().reshape(n_t, n) for c in ATTITUDE_COLUMNS[:3]]
+    thrust = table.column("thrust").to_numpy().reshape(n_t, n)
+    return {
+        "attitude": np.ascontiguousarray(np.stack(angles, axis=-1), dtype=np.float64),
+        "thrust": np.ascontiguousarray(thrust, dtype=np.float64),
+    }
 
 
 #: Prefix of the Parquet columns that hold a controller's diagnostics.

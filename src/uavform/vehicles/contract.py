@@ -7,12 +7,15 @@ external acceleration ``a_ext`` m/s² ``(B, N, 3)`` (wind drag; ``None`` when th
 and the step ``Δt`` s ``(B,)``, to the state at ``k + 1``. It also returns the acceleration it
 actually applied (after its own actuator dynamics), which the engine records.
 
-:meth:`Vehicle.reset` is called once per batch before sample 0; state a model carries
-(an actuator's output, a rotor speed) lives on the instance. :meth:`Vehicle.step` does not
+:meth:`Vehicle.reset` is called once per batch before sample 0, then :meth:`Vehicle.begin`
+with the state of sample 0; state a model carries (an actuator's output, a rotor speed) lives
+on the instance. :meth:`Vehicle.step` does not
 change that state — the engine may call it more than once in a sample (to try a command) —
 and :meth:`Vehicle.commit` moves it on, once, with the step the engine keeps. Failures are
 applied by the engine afterwards, for any vehicle: a failed UAV coasts (``hold``) or stays
-put (``remove``).
+put (``remove``). A vehicle with an attitude reports it for the current sample
+(:meth:`Vehicle.attitude`: after :meth:`begin` sample 0's, after :meth:`commit` the next
+one's), which the engine records.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
 
-__all__ = ["Vehicle", "VehicleStep"]
+__all__ = ["Attitude", "Vehicle", "VehicleStep"]
 
 Array = NDArray[np.float64]
 
@@ -41,6 +44,24 @@ class VehicleStep:
     applied: Array
 
 
+@dataclass(frozen=True)
+class Attitude:
+    """The attitude of every UAV at one sample: ``angles`` rad ``(B, N, 3)`` roll, pitch,
+    yaw (Z-Y-X Euler angles of the body in the world frame), ``thrust`` m/s² ``(B, N)`` the
+    collective thrust per unit mass. ``NaN`` for a member whose vehicle has none."""
+
+    angles: Array
+    thrust: Array
+
+    @property
+    def tilt(self) -> Array:
+        """The angle between the body's thrust axis and the vertical, rad ``(B, N)``:
+        ``acos(cos φ cos θ)``."""
+        c = np.cos(self.angles[..., 0]) * np.cos(self.angles[..., 1])
+        tilt: Array = np.arccos(np.clip(c, -1.0, 1.0))
+        return tilt
+
+
 class Vehicle(ABC):
     """A vehicle model for a batch (see the module docstring)."""
 
@@ -52,6 +73,16 @@ class Vehicle(ABC):
     def reset(self, params: BatchParams) -> None:
         """Begin a batch: called once, before sample 0. Stores ``params``."""
         self.params = params
+
+    def begin(self, p: Array, v: Array) -> None:
+        """The state of sample 0, ``p`` m and ``v`` m/s ``(B, N, 3)``, called once after
+        :meth:`reset` (default: nothing to start)."""
+        return None
+
+    def attitude(self) -> Attitude | None:
+        """The UAVs' attitude at the current sample (default ``None``: a point without
+        one)."""
+        return None
 
     @abstractmethod
     def step(self, p: Array, v: Array, u: Array, a_ext: Array | None, dt: Array) -> VehicleStep:
