@@ -36,6 +36,7 @@ from rich.table import Table
 
 import uavform
 from _members import batch_members
+from _vehicles import vehicle_rates
 from baseline import simulate_baseline
 from uavform import Scenario
 from uavform.engine.loop import simulate_batch
@@ -301,6 +302,15 @@ class Bench:
                         f"CPU {cpu:.3g} s")
                 )  # fmt: skip
 
+    def vehicles(self) -> None:
+        """Every ``[vehicle] model`` on ``paper``: UAV-seconds simulated per wall second."""
+        for r in vehicle_rates(self.usable, self.s.repeats == 1):
+            self.add(
+                Row("vehicles", f"paper, vehicle.model={r.model}", r.backend, r.rate,
+                    "UAV-s/s", note=r.why or f"{r.wall:.3g} s wall for {r.simulated:g} s "
+                    "simulated, 5 UAVs")
+            )  # fmt: skip
+
     def versus(self, commit: str) -> None:
         """The batch rows against ``commit`` (the tree before the engine was opened), measured
         in this run by :mod:`versus` (fresh interpreters, the two trees taking turns)."""
@@ -565,6 +575,11 @@ def main(argv: list[str] | None = None) -> int:
         help="also measure the batch rows of COMMIT in this run (default: dd7977d, before the "
         "engine was opened; '' to skip)",
     )
+    parser.add_argument(
+        "--only", metavar="PART", action="append",
+        help="run only this part (repeatable): paper, batch, stepped, vehicles, versus, swarm, "
+        "cli, compile, memory",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     console = Console(highlight=False, width=None if sys.stdout.isatty() else 160)
     t_start = time.perf_counter()
@@ -588,6 +603,7 @@ def main(argv: list[str] | None = None) -> int:
             ("paper", bench.paper),
             ("batch", bench.batch),
             ("stepped", bench.stepped),
+            ("vehicles", bench.vehicles),
         ]
         if args.versus:
             parts.append(("versus", lambda: bench.versus(args.versus)))
@@ -601,6 +617,8 @@ def main(argv: list[str] | None = None) -> int:
             parts.append(("compile", lambda: bench.compile_cost(probe_cache)))
         if not args.skip_swarm:
             parts.append(("memory", lambda: bench.memory(probe_cache)))
+        if args.only:
+            parts = [(name, part) for name, part in parts if name in args.only]
         for section, part in parts:
             try:
                 part()

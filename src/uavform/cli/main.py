@@ -44,6 +44,7 @@ from uavform.results.load import load_run
 from uavform.results.metrics import METRIC_DESCRIPTIONS
 from uavform.results.route_measures import ROUTE_METRICS
 from uavform.results.run import Run, RunFolderError
+from uavform.results.vehicle_measures import VEHICLE_METRICS
 
 __all__ = ["app", "main"]
 
@@ -233,7 +234,7 @@ def run(
     for key in _SUMMARY:
         name, unit = METRIC_DESCRIPTIONS[key]
         table.add_row(name, _fmt(metrics[key]), unit)
-    for key, (name, unit) in ROUTE_METRICS.items():  # a run on a route
+    for key, (name, unit) in {**ROUTE_METRICS, **VEHICLE_METRICS}.items():  # if it has them
         if key in metrics:
             table.add_row(name, _fmt(metrics[key]), unit)
     console = Console(highlight=False)

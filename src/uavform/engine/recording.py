@@ -19,9 +19,11 @@ from numpy.typing import NDArray
 from uavform.config.batch import BatchParams
 from uavform.config.scenario import Scenario
 from uavform.disturbances.layer import DisturbanceLayer
+from uavform.model.thrust import tilt_angle
 from uavform.results.accumulator import MetricsAccumulator
 from uavform.results.provenance import PAPER_CONTROLLER, run_provenance
 from uavform.results.run import Run
+from uavform.results.vehicle_measures import vehicle_metrics
 
 __all__ = ["Recording", "recorded_steps", "runs_from_recording"]
 
@@ -138,6 +140,11 @@ def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[R
         point = sc.vehicle.point_mass
         attitude = None if point else rec.attitude
         thrust = None if point else rec.thrust
+        if attitude is not None and thrust is not None and len(take) == kb + 1:
+            # every sample recorded: the vehicle's measures (docs/outputs.md)
+            angles, force = attitude[take, b, :n], thrust[take, b, :n]
+            limit = sc.vehicle.resolved(sc.simulation.dt).thrust_max
+            summary.update(vehicle_metrics(tilt_angle(angles), force, limit))
         out.append(
             Run(
                 scenario=sc,

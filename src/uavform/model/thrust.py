@@ -32,6 +32,7 @@ __all__ = [
     "lag_factor",
     "lag_thrust",
     "thrust_command",
+    "tilt_angle",
 ]
 
 Array = NDArray[np.float64]
@@ -88,7 +89,8 @@ def lag_thrust(force: Array, command: Array, alpha_thrust: Array, alpha_tilt: Ar
         b_cmd = np.where(mag_cmd[..., None] > 0, command / mag_cmd[..., None], b)
     d = b + a_r * (b_cmd - b)
     d /= np.linalg.norm(d, axis=-1, keepdims=True)
-    out: Array = (mag + a_t * (mag_cmd - mag))[..., None] * d
+    along = np.maximum(np.sum(command * d, axis=-1), 0.0)  # the command on the new axis
+    out: Array = (mag + a_t * (along - mag))[..., None] * d
     return out
 
 
@@ -110,3 +112,11 @@ def body_angles(direction: Array, yaw: Array) -> tuple[Array, Array]:
     roll = np.arcsin(np.clip(-y, -1.0, 1.0))
     pitch = np.arctan2(x, direction[..., 2])
     return roll, pitch
+
+
+def tilt_angle(angles: Array) -> Array:
+    """The thrust axis's angle from the vertical, rad ``(…)``, of Z-Y-X Euler ``angles`` rad
+    ``(…, 3)`` (roll, pitch, yaw): ``acos(cos φ cos θ)``."""
+    c = np.cos(angles[..., 0]) * np.cos(angles[..., 1])
+    tilt: Array = np.arccos(np.clip(c, -1.0, 1.0))
+    return tilt

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from uavform.model.forces import tracking_term
 from uavform.model.routes import Routes
+from uavform.model.thrust import tilt_angle
 from uavform.results.accumulator import MetricsAccumulator, UavReducer, close_pairs
 from uavform.results.route_measures import centre_on_route
 from uavform.results.series import (
@@ -26,6 +27,7 @@ from uavform.results.series import (
     separation_series,
     velocity_errors,
 )
+from uavform.results.vehicle_measures import vehicle_metrics
 
 if TYPE_CHECKING:
     from uavform.results.run import Run
@@ -112,4 +114,7 @@ def compute_metrics(run: Run) -> dict[str, Any]:
     acc.update(0, measures)
     out = acc.result(0)
     out["duration"] = sc.simulation.duration
+    if run.attitude is not None and run.thrust is not None:
+        limit = sc.vehicle.resolved(sc.simulation.dt).thrust_max
+        out.update(vehicle_metrics(tilt_angle(run.attitude), run.thrust, limit))
     return out

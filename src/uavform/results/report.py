@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 from uavform.disturbances.record import DISTURBANCE_METRICS
 from uavform.results.metrics import METRIC_DESCRIPTIONS
 from uavform.results.route_measures import ROUTE_METRICS
+from uavform.results.vehicle_measures import VEHICLE_METRICS
 
 if TYPE_CHECKING:
     from uavform.config.sections import Reference
@@ -169,7 +170,8 @@ def _metrics_table(metrics: Mapping[str, Any]) -> list[str]:
         lines.append(f"| {name} | `{key}` | {format_value(key, metrics.get(key), unit)} |")
     for key in metrics:
         if key not in METRIC_DESCRIPTIONS:  # measures added later still get a row
-            name, unit = {**DISTURBANCE_METRICS, **ROUTE_METRICS}.get(key, (key, ""))
+            extra = {**DISTURBANCE_METRICS, **ROUTE_METRICS, **VEHICLE_METRICS}
+            name, unit = extra.get(key, (key, ""))
             lines.append(f"| {name} | `{key}` | {format_value(key, metrics[key], unit)} |")
     return lines
 

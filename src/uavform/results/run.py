@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from uavform.config.scenario import Scenario
 from uavform.disturbances.record import TRACE_COLUMNS, DisturbanceTrace
+from uavform.model.thrust import tilt_angle
 
 __all__ = ["TRAJECTORY_COLUMNS", "Run", "RunFolderError"]
 
@@ -109,9 +110,7 @@ class Run:
         (``None`` without an attitude)."""
         if self.attitude is None:
             return None
-        c = np.cos(self.attitude[..., 0]) * np.cos(self.attitude[..., 1])
-        tilt: Array = np.arccos(np.clip(c, -1.0, 1.0))
-        return tilt
+        return tilt_angle(self.attitude)
 
     @property
     def desired_position(self) -> Array:

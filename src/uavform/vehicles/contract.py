@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
+from uavform.model.thrust import tilt_angle
 
 __all__ = ["Attitude", "Vehicle", "VehicleStep"]
 
@@ -57,9 +58,7 @@ class Attitude:
     def tilt(self) -> Array:
         """The angle between the body's thrust axis and the vertical, rad ``(B, N)``:
         ``acos(cos φ cos θ)``."""
-        c = np.cos(self.angles[..., 0]) * np.cos(self.angles[..., 1])
-        tilt: Array = np.arccos(np.clip(c, -1.0, 1.0))
-        return tilt
+        return tilt_angle(self.angles)
 
 
 class Vehicle(ABC):
