@@ -5,8 +5,11 @@ is ``multirotor`` is a :class:`rotorpy.vehicles.multirotor.Multirotor` (rigid bo
 speeds with their motor lag, rotor and parasitic drag) flown by a
 :class:`rotorpy.controllers.quadrotor_control.SE3Control`. Each sample's command ``u`` becomes
 the acceleration reference ``a_ref`` (speed-governed, saturated at ``accel_limit``;
-:func:`~uavform.model.thrust.acceleration_reference`), held over the sample; the SE(3)
-controller tracks it at ``rate`` Hz (``rate · Δt`` inner steps; the flat output's position and
+:func:`~uavform.model.thrust.acceleration_reference`), limited as the thrust-limited model's
+thrust command is (altitude first, within ``thrust_max`` and ``tilt_max``, so that the
+controller is never asked to flip; :func:`~uavform.model.thrust.thrust_command`) and held over
+the sample; the SE(3) controller tracks it at ``rate`` Hz (``rate · Δt`` inner steps; the flat
+output's position and
 velocity are the vehicle's own, so its command is ``m (a_ref + g e_z)``, gravity added, with
 the heading's yaw). We drive RotorPy's ``step`` ourselves (its ``simulate`` stops any run
 above 20 m/s per axis). RotorPy's ``step`` draws from numpy's global random generator: each
@@ -30,12 +33,14 @@ from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
 from uavform.config.vehicle_batch import VehicleParams
-from uavform.model.airframe import Airframe
+from uavform.model.airframe import GRAVITY, Airframe
 from uavform.model.thrust import acceleration_reference, drag_accel, thrust_command
 from uavform.vehicles.contract import Attitude, Vehicle, VehicleStep
 from uavform.vehicles.thrust_limited import heading_yaw
 
 __all__ = ["Multirotor", "MultirotorStep", "rotorpy_params"]
+
+_UP = np.array([0.0, 0.0, GRAVITY])
 
 Array = NDArray[np.float64]
 #: One RotorPy state: x, v m and m/s, q quaternion [i, j, k, w], w rad/s, wind m/s,
@@ -153,6 +158,8 @@ class Multirotor(Vehicle):
         sample without ``a_ext``."""
         P, V = self.params, self.numbers
         a_ref = acceleration_reference(v, u, dt, (P.v_min, P.v_max), P.d_f, V.accel_limit)
+        # within the thrust and tilt of the airframe, altitude first: never a flip
+        a_ref = thrust_command(a_ref, V.thrust_max, V.tilt_max) - _UP
         p_next, v_next = p.copy(), v.copy()
         states = [list(row) for row in self.states]
         rng = list(self.rng)
