@@ -24,6 +24,7 @@ from uavform.figures import style as ps
 from uavform.figures.disturbances import plot_disturbances
 from uavform.figures.route import draw_route
 from uavform.figures.snapshots import plot_snapshots
+from uavform.figures.vehicle import plot_vehicle
 from uavform.results.run import Run
 from uavform.results.series import (
     clearance_series,
@@ -34,6 +35,7 @@ from uavform.results.series import (
 from uavform.results.series import mode_windows as _mode_windows
 
 __all__ = [
+    "EXTRA_FIGURES",
     "FIGURES",
     "plot_clearance",
     "plot_min_separation",
@@ -310,8 +312,15 @@ FIGURES: dict[str, Callable[..., Any]] = {
 }
 
 
+#: The figures drawn only for some runs (see :func:`uavform.figures.workers.figure_stems`).
+EXTRA_FIGURES: dict[str, Callable[..., Any]] = {
+    "disturbances": plot_disturbances,
+    "vehicle": plot_vehicle,
+}
+
+
 def _figure(stem: str) -> Callable[..., Any]:
-    return plot_disturbances if stem == "disturbances" else FIGURES[stem]
+    return EXTRA_FIGURES[stem] if stem in EXTRA_FIGURES else FIGURES[stem]
 
 
 def save_figure(run: Run, stem: str, path: Path) -> Path:

@@ -37,8 +37,13 @@ def figure_stems(run: Run) -> list[str]:
     """The figures drawn for ``run``: those of docs/outputs.md
     (:data:`uavform.figures.plots.FIGURES`, whose
     captions :data:`~uavform.results.report.FIGURE_CAPTIONS` lists in the same order), then
-    ``disturbances`` when ``run`` has a disturbance trace."""
-    return [*FIGURE_CAPTIONS, *(["disturbances"] if run.disturbance is not None else [])]
+    ``disturbances`` when ``run`` has a disturbance trace and ``vehicle`` when it has an
+    attitude (a ``[vehicle]`` other than the point mass)."""
+    extra = [
+        *(["disturbances"] if run.disturbance is not None else []),
+        *(["vehicle"] if run.attitude is not None and run.thrust is not None else []),
+    ]
+    return [*FIGURE_CAPTIONS, *extra]
 
 
 def figure_worker_count(requested: int | None = None) -> int:

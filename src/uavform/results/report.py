@@ -82,6 +82,14 @@ DISTURBANCE_CAPTION = (
     "ones; the perceived ones are listed beside them.",
 )
 
+#: Title and caption of ``figures/vehicle.png``, drawn for a run whose vehicle has an attitude.
+VEHICLE_CAPTION = (
+    "Vehicle: tilt and thrust against their limits",
+    "The tilt of each UAV's thrust axis from the vertical against tilt_max, and its collective "
+    "thrust per unit mass against thrust_max and the hover thrust g: curves pressed against a "
+    "limit line are where the airframe, not the formation controller, set the motion.",
+)
+
 #: Measures that are fractions of the run, shown as percentages.
 _FRACTIONS = {"v_shape_fraction", "single_file_fraction"}
 
@@ -237,7 +245,8 @@ def render_report(run: Run, metrics: Mapping[str, Any], *, figures: bool = True)
     :data:`~uavform.results.metrics.METRIC_DESCRIPTIONS`; when the scenario declares ``reference``
     values, a comparison table (reference, this run, absolute and relative deviation) and the
     single-file windows side by side; with ``figures``, links to ``figures/<stem>.png`` with a
-    caption each. Ends with a newline.
+    caption each (``disturbances.png`` and ``vehicle.png`` only for the runs that have them).
+    Ends with a newline.
     """
     sc = run.scenario
     out = [f"# uavform run: {sc.name}", ""]
@@ -254,4 +263,7 @@ def render_report(run: Run, metrics: Mapping[str, Any], *, figures: bool = True)
         if run.disturbance is not None:
             title, caption = DISTURBANCE_CAPTION
             out += [f"### {title}", "", f"![{title}](figures/disturbances.png)", "", caption, ""]
+        if run.attitude is not None and run.thrust is not None:
+            title, caption = VEHICLE_CAPTION
+            out += [f"### {title}", "", f"![{title}](figures/vehicle.png)", "", caption, ""]
     return "\n".join(out).rstrip("\n") + "\n"
