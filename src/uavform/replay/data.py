@@ -6,7 +6,10 @@ large arrays (positions ``(F, S, 3)``, desired positions ``(F, S, 3)``, leader `
 are little-endian float32 encoded as base64 strings, so the page stays small and decodes them
 without parsing numbers; the route, when there is one (a few hundred vertices), is plain
 lists. ``F`` frames are chosen by :func:`frame_indices` and ``S`` shown UAVs by
-:func:`uav_subset` within :class:`ReplayLimits`, so that a 1,000-UAV swarm stays usable.
+:func:`uav_subset` within :class:`ReplayLimits`, so that a 1,000-UAV swarm stays usable. A run
+whose vehicle has an attitude adds ``body`` (:func:`body_data`): each shown UAV's roll, pitch
+and yaw per frame ``(F, S, 3)`` rad, float32 too, and the size of the body glyph the page
+draws from them; a point-mass run's data has no ``body`` and stays as it was.
 Mode windows and run-wide minima come from every recorded sample, not from the frames.
 """
 
@@ -31,6 +34,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ReplayLimits",
+    "body_data",
     "frame_indices",
     "obstacle_data",
     "replay_data",
@@ -143,6 +147,26 @@ def route_data(run: Run) -> dict[str, Any] | None:
     }
 
 
+#: The body glyph's arm half-length as a share of the closest initial spacing, and its
+#: bounds, m (a few metres at the paper's formation scale, never lost in a swarm's).
+_BODY_SHARE, _BODY_MIN, _BODY_MAX = 0.3, 0.5, 4.0
+
+
+def body_data(run: Run, frames: NDArray[np.int64], uavs: NDArray[np.int64]) -> dict[str, Any]:
+    """The orientation the page draws for a run with an attitude (``run.attitude`` not
+    ``None``): ``attitude``, the roll, pitch and yaw (Z-Y-X Euler angles, rad) of the shown
+    ``uavs`` at the ``frames`` as float32 base64 ``(F, S, 3)``, and ``arm``, the glyph's arm
+    half-length, m (its thrust axis is drawn 1.5 × as long): 0.3 × the closest distance
+    between two UAVs at the first frame, within 0.5–4 m (4 m for a single UAV). Raises
+    ``ValueError`` for a run without an attitude."""
+    if run.attitude is None:
+        raise ValueError("the run has no attitude (its [vehicle] is the point mass)")
+    first = separation_of(run.position[frames[:1]])[0]
+    arm = _BODY_MAX if not math.isfinite(first) else _BODY_SHARE * first
+    arm = float(np.clip(arm, _BODY_MIN, _BODY_MAX))
+    return {"attitude": _b64(run.attitude[frames][:, uavs]), "arm": round(arm, 3)}
+
+
 def replay_data(
     run: Run, metrics: dict[str, Any] | None = None, limits: ReplayLimits | None = None
 ) -> dict[str, Any]:
@@ -150,8 +174,9 @@ def replay_data(
 
     ``metrics`` (from ``metrics.json``; computed when ``None``) gives the run-wide minima.
     A scenario with a route adds ``route`` (:func:`route_data`); without one the key is
-    absent, and the page draws no route. Raises ``ValueError`` for a run without recorded
-    samples.
+    absent, and the page draws no route. A run with an attitude adds ``body``
+    (:func:`body_data`), the orientation of each shown UAV; the point mass has none. Raises
+    ``ValueError`` for a run without recorded samples.
     """
     limits = limits or ReplayLimits()
     if len(run.t) == 0:
@@ -195,4 +220,6 @@ def replay_data(
     route = route_data(run)
     if route is not None:
         data["route"] = route
+    if run.attitude is not None:
+        data["body"] = body_data(run, frames, uavs)
     return data

@@ -1,7 +1,8 @@
 """``replay.html``: one self-contained page that replays a run in any browser, offline.
 
 Contract: :func:`render_replay` returns the whole page as a string — plotly.js and the page's
-own script (``assets/obstacles.js`` then ``assets/replay.js``, one element) inlined, the data
+own script (``assets/obstacles.js``, ``assets/body.js`` then ``assets/replay.js``, one
+element) inlined, the data
 of :func:`~uavform.replay.data.replay_data` embedded as ``<script type="application/json">``
 (``<``, ``>``, ``&`` escaped as ``\\u003c`` …, read with ``JSON.parse``, never run as code).
 A Content-Security-Policy admits only the page's own scripts (by SHA-256) and no request to
@@ -98,7 +99,8 @@ def render_replay(
     """The complete ``replay.html`` of ``run`` (see the module contract)."""
     data = replay_data(run, metrics, limits)
     library = _inline_script(plotly_js())
-    page_js = _inline_script(_asset("obstacles.js") + "\n" + _asset("replay.js"))
+    scripts = ("obstacles.js", "body.js", "replay.js")
+    page_js = _inline_script("\n".join(_asset(name) for name in scripts))
     # 'unsafe-eval': plotly's WebGL layer (regl) compiles its shaders' glue code at run time.
     csp = (
         "default-src 'none'; "

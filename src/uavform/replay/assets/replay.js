@@ -4,7 +4,9 @@
  * data is never run), draws a 3-D view and a top view with plotly.js on a fixed set of traces,
  * and moves them with Plotly.update from the play / pause / speed / time-slider controls.
  * The obstacles' meshes and outlines come from obstacles.js (inlined before this script);
- * the route, when the data has one, is a static dashed line with its waypoints.
+ * the route, when the data has one, is a static dashed line with its waypoints. A run whose
+ * vehicle has an attitude (D.body) also shows each UAV's body, from body.js (inlined before
+ * this script too): its two arms and its thrust axis.
  * Text from the scenario is only ever set as textContent. Arrays: frame first, then UAV, then
  * axis, as float32 (m); times in s.
  */
@@ -24,6 +26,9 @@
   const P = floats(D.position); // (F, S, 3)
   const Q = floats(D.desired); // (F, S, 3)
   const L = floats(D.leader); // (F, 3)
+  // each UAV's body (body.js), when the run has an attitude: none for the point mass
+  const BODY = D.body ? uavformBody.of(floats(D.body.attitude), S, D.body.arm) : null;
+  const AXIS_COLOR = uavformBody.AXIS_COLOR;
   const t0 = T[0];
   const tEnd = T[F - 1];
   const C = D.colors;
@@ -57,9 +62,11 @@
   const MESHES = uavformObstacles.meshes(OBS, C);
   const TOP = uavformObstacles.topShapes(OBS, C);
 
-  // The moving traces. Top view (SVG): per colour group and trail band, then desired
-  // positions, UAVs, leader. 3-D view (WebGL, where every trace costs a draw pass): one line
-  // trace for every trail, faded per vertex, and one marker trace for everything else.
+  // The moving traces. Top view (SVG): per colour group and trail band, then (with D.body)
+  // the arms per colour group and the thrust axes, then desired positions, UAVs, leader.
+  // 3-D view (WebGL, where every trace costs a draw pass): one line trace for every trail,
+  // faded per vertex, (with D.body) one line trace for every body glyph, coloured per vertex,
+  // and one marker trace for everything else.
   const names = D.uav_ids.map((id) => `UAV ${id}`);
   const uavSize = small ? (is3dSize) => (is3dSize ? 6 : 9) : (is3dSize) => (is3dSize ? 2 : 4);
   const hover = (is3d) => "%{text}<br>x %{x:.1f} m, y %{y:.1f} m"
@@ -76,6 +83,9 @@
       return [
         { type: "scatter3d", mode: "lines", x: [], y: [], z: [], hoverinfo: "skip",
           line: { color: [], width: small ? 4 : 2 }, connectgaps: false },
+        ...(BODY ? [{ type: "scatter3d", mode: "lines", name: "body orientation", x: [], y: [],
+          z: [], hoverinfo: "skip", line: { color: [], width: small ? 5 : 2 },
+          connectgaps: false }] : []),
         { type: "scatter3d", mode: "markers", x: [], y: [], z: [], text: markers3d.text,
           marker: { symbol: markers3d.symbol, size: markers3d.size, color: markers3d.color,
             line: { width: 0 } },
@@ -89,6 +99,10 @@
     });
     groups.forEach((g) => BANDS.forEach((op) => out.push(line(g.color, op, small ? 3 : 1.5))));
     BANDS.forEach((op) => out.push(line(C.leader, op, 2)));
+    if (BODY) {
+      groups.forEach((g) => out.push({ ...line(g.color, 1, small ? 2.5 : 1), name: "body arms" }));
+      out.push({ ...line(AXIS_COLOR, 1, small ? 2.5 : 1), name: "body thrust axis" });
+    }
     const markers = (symbol, size, colors, text, extra) => ({
       type: "scatter", mode: "markers", x: [], y: [], text,
       marker: { symbol, size, color: colors, ...extra }, hovertemplate: hover(false),
@@ -216,7 +230,10 @@
           mx.push(p[0]); my.push(p[1]); mz.push(p[2]);
         }
       }
-      return { x: [t.x, mx], y: [t.y, my], z: [t.z, mz], "line.color": [t.color, undefined] };
+      const g = BODY ? [BODY.lines3d(f, P, D.uav_colors)] : []; // after the trails' trace
+      const at = (key) => g.map((b) => b[key]);
+      return { x: [t.x, ...at("x"), mx], y: [t.y, ...at("y"), my], z: [t.z, ...at("z"), mz],
+        "line.color": [t.color, ...at("color"), undefined] };
     }
     const a = trailStart(f);
     const cuts = [a, a + Math.round((f - a) / 3), a + Math.round((2 * (f - a)) / 3), f];
@@ -234,6 +251,11 @@
     };
     groups.forEach((g) => BANDS.forEach((_, b) => band(g.members, cuts[b], cuts[b + 1], P, S)));
     BANDS.forEach((_, b) => band([0], cuts[b], cuts[b + 1], L, 1));
+    if (BODY) { // from above: the arms per colour group, then every thrust axis
+      for (const [x, y] of BODY.linesTop(f, P, groups.map((g) => g.members))) {
+        xs.push(x); ys.push(y);
+      }
+    }
     const now = (A, stride, members) => {
       const x = []; const y = [];
       for (const s of members) {
@@ -309,6 +331,12 @@
 
   // -- status --------------------------------------------------------------------------------
   const metres = (v) => (v === null || v === undefined ? "–" : `${v.toFixed(2)} m`);
+  if (BODY) { // the largest tilt of a shown UAV at the frame drawn
+    const [dt, dd] = ["dt", "dd"].map((tag) => document.createElement(tag));
+    dt.textContent = "max. tilt";
+    dd.id = "tilt";
+    $("status").append(dt, dd);
+  }
   let now = t0;
   const showStatus = () => {
     const f = frameAt(now);
@@ -327,6 +355,10 @@
     clear.textContent = OBS.length === 0 ? "no obstacles"
       : `${metres(cl)} (run ${metres(D.min_clearance)})`;
     clear.style.color = cl !== null && cl <= 0 ? "#c1121f" : "";
+    if (BODY) {
+      const [worst, s] = BODY.maxTilt(f);
+      $("tilt").textContent = s < 0 ? "–" : `${worst.toFixed(1)}° (UAV ${D.uav_ids[s]})`;
+    }
   };
   const slider = $("slider");
   const setTime = (t) => {
@@ -429,6 +461,12 @@
   }
   item((_, add) => add("circle", { cx: 9, cy: 6, r: 4, fill: "none", stroke: "#555",
     "stroke-width": 1.5 }), "desired position p_i^d");
+  if (BODY) {
+    item((_, add) => {
+      add("path", { d: "M3 9 L13 3 M4 2 L12 10", stroke: "#555", "stroke-width": 1.5 });
+      add("line", { x1: 8, x2: 15, y1: 6, y2: 0, stroke: AXIS_COLOR, "stroke-width": 2 });
+    }, `body: arms (±${BODY.arm.toFixed(1)} m along b1, b2) and thrust axis b3 (dark)`);
+  }
   item((_, add) => BANDS.forEach((op, b) => add("line", { x1: 1 + 5.5 * b, x2: 6.5 + 5.5 * b,
     y1: 6, y2: 6, stroke: small ? "#555" : SWARM_TRAIL, "stroke-width": 2.5, opacity: op })),
   `trail, last ${D.limits.trail} s (fading)`);
