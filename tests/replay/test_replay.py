@@ -190,6 +190,59 @@ def test_without_a_route_the_data_has_no_route_key(paper_run) -> None:  # type: 
     assert "route" not in replay_data(paper_run, metrics={})
 
 
+# -- the body orientation of a vehicle with an attitude -------------------------------------
+#: The keys of a point-mass run's data, as they were before vehicles had an attitude.
+POINT_MASS_KEYS = [
+    "format", "scenario", "t", "dt", "recorded_samples", "frame_stride", "uav_count", "uav_ids",
+    "uav_colors", "position", "desired", "leader", "separation", "clearance", "min_separation",
+    "min_clearance", "mode_windows", "obstacles", "bounds", "colors", "limits",
+]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def thrust_limited_run():  # type: ignore[no-untyped-def]
+    """3 s of the paper flown by the thrust-limited model (tilted from the start: drag)."""
+    overrides = {"simulation.duration": 3.0, "vehicle.model": "thrust-limited"}
+    return simulate(load_scenario("paper", overrides))
+
+
+def test_a_vehicle_with_an_attitude_carries_each_uavs_orientation(  # type: ignore[no-untyped-def]
+    thrust_limited_run, tmp_path: Path
+) -> None:
+    run = thrust_limited_run
+    data = replay_data(run, metrics={})
+    assert list(data) == [*POINT_MASS_KEYS, "body"]
+    frames = frame_indices(run.t, run.count, ReplayLimits())
+    body = data["body"]
+    assert set(body) == {"attitude", "arm"}
+    angles = _floats(body["attitude"], (len(frames), run.count, 3))
+    assert np.array_equal(angles, run.attitude[frames].astype("<f4"))
+    assert np.degrees(angles[..., 1]).max() > 20.0  # pitched into the drag: not all zeros
+    # the glyph: 0.3 × the closest initial spacing, within 0.5–4 m
+    spacing = separation_series(run)[0]
+    assert body["arm"] == pytest.approx(float(np.clip(0.3 * spacing, 0.5, 4.0)), abs=1e-3)
+    json.dumps(data, allow_nan=False)
+    # shown UAVs only, when a swarm is thinned
+    few = ReplayLimits(max_points=180, min_frames=60)  # 3 of the 5 UAVs
+    shown = uav_subset(run.count, few)
+    thin = replay_data(run, metrics={}, limits=few)
+    fr = frame_indices(run.t, len(shown), few)
+    assert np.array_equal(
+        _floats(thin["body"]["attitude"], (len(fr), len(shown), 3)),
+        run.attitude[fr][:, shown].astype("<f4"),
+    )
+    # a saved folder replays the same orientation (the angles come back from Parquet)
+    write_run_folder(run, tmp_path / "r", figures=False)
+    assert replay_data(load_run(tmp_path / "r"), metrics={})["body"] == body
+    # the page carries the code that draws it
+    assert "const uavformBody" in _scripts(render_replay(run, metrics={}))[2][1]
+
+
+def test_the_point_mass_data_has_no_body(paper_run) -> None:  # type: ignore[no-untyped-def]
+    assert paper_run.attitude is None
+    assert list(replay_data(paper_run, metrics={})) == POINT_MASS_KEYS
+
+
 def test_a_run_without_samples_cannot_be_replayed() -> None:
     run = simulate(load_scenario("open-field", {"simulation.duration": 1.0}), metrics_only=True)
     with pytest.raises(ValueError, match="no samples"):

@@ -8,6 +8,7 @@ into ``$UAVFORM_SCREENSHOTS`` when that is set, for a person to look at.
 
 from __future__ import annotations
 
+import base64
 import itertools
 import json
 import os
@@ -431,4 +432,83 @@ def test_a_route_is_drawn_in_both_views_and_none_without_one(
     shot = q.screenshot("route-none")
     for view in ("#view-top", "#view-3d"):
         assert _route_pixels(shot, q.page.locator(view).bounding_box()) == 0
+    q.assert_clean()
+
+
+_BODY_TRACES = """(id) => document.getElementById(id).data
+  .filter((t) => (t.name || '').startsWith('body'))
+  .map((t) => ({ name: t.name, x: t.x, y: t.y, z: t.z || null, color: t.line.color }))"""
+
+
+def _coords(values: list[float | None]) -> np.ndarray:
+    return np.array([np.nan if v is None else v for v in values], dtype=float)
+
+
+def _glyph_segments(p: np.ndarray, angles: np.ndarray, arm: float) -> np.ndarray:
+    """The glyph of each UAV, ``(S, 3, 2, 3)``: arm b1, arm b2, thrust axis, each from → to (m),
+    for positions ``p`` ``(S, 3)`` and roll, pitch, yaw ``angles`` ``(S, 3)`` rad, with
+    ``R = Rz(ψ) Ry(θ) Rx(φ)`` computed here from scratch."""
+    out = np.empty((len(p), 3, 2, 3))
+    for s, (phi, theta, psi) in enumerate(angles.astype(float)):
+        rx = np.array([[1, 0, 0], [0, np.cos(phi), -np.sin(phi)], [0, np.sin(phi), np.cos(phi)]])
+        ry = np.array(
+            [[np.cos(theta), 0, np.sin(theta)], [0, 1, 0], [-np.sin(theta), 0, np.cos(theta)]]
+        )
+        rz = np.array([[np.cos(psi), -np.sin(psi), 0], [np.sin(psi), np.cos(psi), 0], [0, 0, 1]])
+        r = rz @ ry @ rx
+        b1, b2, b3 = r[:, 0], r[:, 1], r[:, 2]
+        out[s] = [[p[s] - arm * b1, p[s] + arm * b1], [p[s] - arm * b2, p[s] + arm * b2],
+                  [p[s], p[s] + 1.5 * arm * b3]]  # fmt: skip
+    return out
+
+
+def test_a_vehicle_with_an_attitude_shows_each_uavs_body(
+    open_page: Any, tmp_path: Path, paper: tuple[Path, Any]
+) -> None:
+    """4 s of the paper flown by the thrust-limited model: in both views each UAV carries its
+    arms and thrust axis, where its attitude puts them, and they turn with the slider."""
+    overrides = {"simulation.duration": 4.0, "vehicle.model": "thrust-limited"}
+    run = simulate(load_scenario("paper", overrides))
+    p = open_page(write_replay(run, tmp_path / "tl" / "replay.html"))
+    data = json.loads(p.page.inner_text("#replay-data"))
+    n_f, n = len(data["t"]), len(data["uav_ids"])
+    pos = np.frombuffer(base64.b64decode(data["position"]), "<f4").reshape(n_f, n, 3)
+    ang = np.frombuffer(base64.b64decode(data["body"]["attitude"]), "<f4").reshape(n_f, n, 3)
+    arm = data["body"]["arm"]
+    assert f"body: arms (±{arm:.1f} m" in p.text("#legend")
+    axes_at = {}
+    for t in (1.0, 3.5):  # V-shape cruise, then inside the first single-file window
+        p.slide_to(t)
+        f = p.frame()
+        want = _glyph_segments(pos[f].astype(float), ang[f], arm)
+        (glyph3d,) = p.page.evaluate(_BODY_TRACES, "view-3d")
+        assert glyph3d["name"] == "body orientation"
+        got = np.stack([_coords(glyph3d[k]) for k in "xyz"], axis=-1).reshape(n, 3, 3, 3)
+        assert np.isnan(got[:, :, 2]).all()  # segments apart
+        assert got[:, :, :2] == pytest.approx(want, abs=1e-6)
+        assert glyph3d["color"] == [c for col in data["uav_colors"]
+                                    for c in [col] * 6 + ["#3a3a3a"] * 3]  # fmt: skip
+        top = p.page.evaluate(_BODY_TRACES, "view-top")
+        assert [g["name"] for g in top] == ["body arms"] * n + ["body thrust axis"]
+        for s, g in enumerate(top[:n]):  # from above: x and y of each UAV's two arms
+            xy = np.stack([_coords(g["x"]), _coords(g["y"])], axis=-1).reshape(2, 3, 2)
+            assert xy[:, :2] == pytest.approx(want[s, :2, :, :2], abs=1e-6)
+        axis = np.stack([_coords(top[n]["x"]), _coords(top[n]["y"])], axis=-1).reshape(n, 3, 2)
+        assert axis[:, :2] == pytest.approx(want[:, 2, :, :2], abs=1e-6)
+        # the live tilt: the largest acos(cos φ cos θ) of the frame
+        tilt = np.degrees(np.arccos(np.cos(ang[f, :, 0].astype(float))
+                                    * np.cos(ang[f, :, 1].astype(float))))  # fmt: skip
+        assert p.text("#tilt") == f"{tilt.max():.1f}° (UAV {data['uav_ids'][tilt.argmax()]})"
+        axes_at[t] = want[:, 2, 1] - want[:, 2, 0]  # each thrust axis, m
+        p.screenshot(f"thrust-limited-body-{t:g}")
+    # the glyphs moved with their UAVs and turned: the thrust axes point elsewhere
+    turned = np.degrees(np.arccos(np.clip(np.sum(axes_at[1.0] * axes_at[3.5], axis=-1)
+                                          / (1.5 * arm) ** 2, -1.0, 1.0)))  # fmt: skip
+    assert turned.max() > 10.0
+    p.assert_clean()
+    # a point-mass page has no body traces and no tilt
+    q = open_page(paper[0])
+    for view in ("view-3d", "view-top"):
+        assert q.page.evaluate(_BODY_TRACES, view) == []
+    assert "tilt" not in q.text("#status") and "body" not in q.text("#legend")
     q.assert_clean()
