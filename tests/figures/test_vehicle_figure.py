@@ -105,16 +105,19 @@ def test_the_point_mass_has_no_vehicle_figure(runs: dict[str, Run]) -> None:
 
 
 def test_a_multirotor_run_draws_its_airframe_limits() -> None:
-    """One second of RotorPy quadrotors (the multirotor is slow): the rotors' full thrust and
-    the tilt at which it still holds altitude, said not to be enforced."""
+    """One second of RotorPy quadrotors (the multirotor is slow): the airframe's full thrust
+    and the tilt at which it still holds altitude, the limits of its reference."""
     sc = uavform.load_scenario("paper", {"simulation.duration": 1.0, "vehicle.model": "multirotor"})
     run = uavform.simulate(sc)
     frame = sc.vehicle.resolved(sc.simulation.dt).airframe
+    assert vehicle_limits(sc) == pytest.approx((frame.thrust_max, frame.tilt_max))
     tilt_ax, thrust_ax = plot_vehicle(run)
-    assert np.asarray(_line(thrust_ax, "thrust_max").get_ydata()) == pytest.approx(frame.thrust_max)
+    thrust_line = _line(thrust_ax, "thrust_max")
+    assert np.asarray(thrust_line.get_ydata()) == pytest.approx(frame.thrust_max)
     tilt_line = _line(tilt_ax, "tilt_max")
     assert np.asarray(tilt_line.get_ydata()) == pytest.approx(math.degrees(frame.tilt_max))
-    assert "not enforced" in str(tilt_line.get_label())
+    assert "limit of the reference" in str(tilt_line.get_label())
+    assert "limit of the reference" in str(thrust_line.get_label())
     fig = tilt_ax.figure
     assert isinstance(fig, Figure) and "multirotor" in fig.get_suptitle()
 

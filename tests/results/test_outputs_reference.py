@@ -13,13 +13,15 @@ from uavform.results.metrics import METRIC_DESCRIPTIONS
 from uavform.results.report import FIGURE_CAPTIONS
 from uavform.results.route_measures import ROUTE_METRICS
 from uavform.results.run import ATTITUDE_COLUMNS
+from uavform.results.vehicle_measures import VEHICLE_METRICS
 
 DOC = (Path(__file__).parents[2] / "docs" / "outputs.md").read_text(encoding="utf-8")
 
 
 @pytest.mark.parametrize(
     ("key", "unit"),
-    [(k, u) for table in (METRIC_DESCRIPTIONS, DISTURBANCE_METRICS, ROUTE_METRICS)
+    [(k, u) for table in (METRIC_DESCRIPTIONS, DISTURBANCE_METRICS, ROUTE_METRICS,
+                          VEHICLE_METRICS)
      for k, (_name, u) in table.items()],
 )  # fmt: skip
 def test_every_measure_is_documented_with_its_unit(key: str, unit: str) -> None:

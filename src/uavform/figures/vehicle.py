@@ -7,7 +7,7 @@ line and the hover line ``g`` — under a title naming the vehicle model and its
 (``[vehicle] model`` and ``params``). :func:`vehicle_limits` gives the two limit lines. Like
 :mod:`uavform.figures.plots` it takes ``ax=None``, never touches pyplot and returns its Axes.
 ``save_figures`` adds it as ``vehicle.png`` for a run that has an attitude (docs/outputs.md,
-"figures/").
+"figures/"; docs/vehicles.md for the models and their limits).
 """
 
 from __future__ import annotations
@@ -33,20 +33,18 @@ _HOVER_COLOR = "#555555"
 
 def vehicle_limits(scenario: Scenario) -> tuple[float, float]:
     """``(thrust_max, tilt_max)``: the thrust per unit mass (m/s²) and the tilt (rad) the
-    figure draws as limits for ``scenario``'s ``[vehicle]``.
-
-    The thrust-limited model's own numbers (:meth:`~uavform.config.vehicle_options.
-    VehicleOptions.resolved`, defaults filled in). The multirotor's thrust limit is its
-    airframe's, every rotor at full speed, and its tilt line the airframe's largest tilt at
-    which full thrust still holds altitude, ``acos(g / thrust_max)`` (its SE(3) controller
-    does not hold the tilt to it). Raises ``ValueError`` for the point mass.
+    figure draws as limits for ``scenario``'s ``[vehicle]``, its resolved numbers
+    (:meth:`~uavform.config.vehicle_options.VehicleOptions.resolved`: the scenario's own, else
+    the airframe's — every rotor at full speed, and ``acos(g / thrust_max)``, the largest tilt
+    at which full thrust still holds altitude). The thrust-limited model's thrust and tilt
+    stay within them; the multirotor's reference is held within them, and its body follows
+    through its attitude loop and may overshoot the tilt (docs/vehicles.md, "Multirotor").
+    Raises ``ValueError`` for the point mass.
     """
     vehicle = scenario.vehicle
     if vehicle.point_mass:
         raise ValueError("the point mass has no thrust or tilt limit")
     resolved = vehicle.resolved(scenario.simulation.dt)
-    if vehicle.model == "multirotor":
-        return resolved.airframe.thrust_max, resolved.airframe.tilt_max
     return resolved.thrust_max, resolved.tilt_max
 
 
@@ -83,7 +81,7 @@ def plot_vehicle(run: Run, ax: Sequence[Axes] | None = None) -> list[Axes]:
 
     a0, a1 = axes
     limit_deg = math.degrees(tilt_max)
-    what = "not enforced" if multirotor else "limit"
+    what = "limit of the reference" if multirotor else "limit"
     a0.axhline(limit_deg, color=_LIMIT_COLOR, ls="--", lw=1.4,
                label=f"tilt_max = {limit_deg:.1f}° ({what})")  # fmt: skip
     a0.set_ylim(0.0, _top(tilt, limit_deg))
@@ -91,7 +89,6 @@ def plot_vehicle(run: Run, ax: Sequence[Axes] | None = None) -> list[Axes]:
                         f"Tilt of each UAV's thrust axis, acos(cos φ cos θ) "
                         f"(max {np.nanmax(tilt):.1f}°){ps.drawn_note(run.count)}")  # fmt: skip
 
-    what = "rotors at full speed" if multirotor else "limit"
     a1.axhline(thrust_max, color=_LIMIT_COLOR, ls="--", lw=1.4,
                label=f"thrust_max = {thrust_max:.2f} m/s² ({what})")  # fmt: skip
     a1.axhline(GRAVITY, color=_HOVER_COLOR, ls=":", lw=1.4,
