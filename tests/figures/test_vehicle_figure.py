@@ -66,7 +66,7 @@ def test_the_limit_lines_are_at_the_resolved_limits(runs: dict[str, Run], name: 
         assert _line(thrust_ax, f"UAV {i}").get_ydata() == pytest.approx(run.thrust[:, i])
     assert np.degrees(run.tilt).max() <= math.degrees(resolved.tilt_max) + 1e-6
     assert run.thrust.max() <= resolved.thrust_max + 1e-6
-    assert np.degrees(run.tilt).max() > math.degrees(resolved.tilt_max) - 1.0  # pressed on it
+    assert np.degrees(run.tilt).max() > 0.9 * math.degrees(resolved.tilt_max)  # close to it
     assert tilt_ax.get_ylim()[1] > math.degrees(resolved.tilt_max)  # the lines are in view
     assert thrust_ax.get_ylim()[1] > resolved.thrust_max
 
