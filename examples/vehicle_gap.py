@@ -14,7 +14,6 @@ largest tilt, the share of UAV-samples at full thrust and the wall time.
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 
@@ -33,17 +32,16 @@ VEHICLES = (
     ),
     ("multirotor crazyflie", {"vehicle.model": "multirotor", "vehicle.params": "crazyflie"}),
 )
-HEADER = ("| scenario | vehicle | min separation (m) | min clearance (m) | contact UAV-samples | "
-          "mean / max position error (m) | mean ‖u‖ (m/s²) | max tilt (°) | at full thrust | "
-          "wall (s) |")  # fmt: skip
+HEADER = (
+    "| scenario | vehicle | min separation (m) | min clearance (m) | contact UAV-samples | "
+    "mean / max position error (m) | mean ‖u‖ (m/s²) | max tilt (°) | at full thrust |"
+)
 
 
 def row(name: str, label: str, over: dict[str, object]) -> str:
     """One table row: ``name`` flown by the vehicle ``over`` describes."""
     sc = uavform.load_scenario(name, over)
-    t0 = time.perf_counter()
     run = uavform.simulate(sc)
-    wall = time.perf_counter() - t0
     m = run.metrics()
     err = position_errors(run)
     tilt = f"{m['max_tilt']:.1f}" if "max_tilt" in m else "–"
@@ -51,7 +49,7 @@ def row(name: str, label: str, over: dict[str, object]) -> str:
     return (f"| {name} | {label} | {m['min_separation']:.2f} | "
             f"{m['min_obstacle_clearance']:.2f} | {m['obstacle_contacts']} | "
             f"{np.mean(err):.2f} / {m['max_position_error']:.2f} | "
-            f"{m['mean_control_accel']:.2f} | {tilt} | {full} | {wall:.1f} |")  # fmt: skip
+            f"{m['mean_control_accel']:.2f} | {tilt} | {full} |")  # fmt: skip
 
 
 def main() -> None:

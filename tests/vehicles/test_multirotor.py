@@ -175,3 +175,14 @@ def test_without_rotorpy_the_error_names_the_install(monkeypatch) -> None:
                         lambda name, *a: None if name == "rotorpy" else real(name, *a))  # fmt: skip
     with pytest.raises(ScenarioError, match=r"pip install 'uavform\[multirotor\]'"):
         uavform.load_scenario("paper", {"vehicle.model": "multirotor"})
+
+
+def test_a_reference_below_free_fall_keeps_the_quadrotor_upright() -> None:
+    """A command pulling down harder than gravity: the reference keeps MIN_LIFT of thrust, so
+    the SE(3) controller stays defined and the quadrotor upright (no NaN, no flip)."""
+    P = _params(**{"vehicle.params": "px4-quadx"})
+    car = Multirotor()
+    ps, vs = _fly(car, P, (0.0, 0.0, -50.0), 40)
+    assert np.isfinite(ps).all() and np.isfinite(vs).all()
+    assert vs[-1, 2] < -3.0  # it falls
+    assert car.attitude().tilt.max() < math.radians(5.0)

@@ -7,7 +7,9 @@ speeds with their motor lag, rotor and parasitic drag) flown by a
 the acceleration reference ``a_ref`` (speed-governed, saturated at ``accel_limit``;
 :func:`~uavform.model.thrust.acceleration_reference`), limited as the thrust-limited model's
 thrust command is (altitude first, within ``thrust_max`` and ``tilt_max``, so that the
-controller is never asked to flip; :func:`~uavform.model.thrust.thrust_command`) and held over
+controller is never asked to flip; :func:`~uavform.model.thrust.thrust_command`), with at least
+:data:`MIN_LIFT` of vertical thrust (the controller's attitude is undefined for a zero force),
+and held over
 the sample; the SE(3) controller tracks it at ``rate`` Hz (``rate · Δt`` inner steps; the flat
 output's position and
 velocity are the vehicle's own, so its command is ``m (a_ref + g e_z)``, gravity added, with
@@ -38,9 +40,13 @@ from uavform.model.thrust import acceleration_reference, drag_accel, thrust_comm
 from uavform.vehicles.contract import Attitude, Vehicle, VehicleStep
 from uavform.vehicles.thrust_limited import heading_yaw
 
-__all__ = ["Multirotor", "MultirotorStep", "rotorpy_params"]
+__all__ = ["MIN_LIFT", "Multirotor", "MultirotorStep", "rotorpy_params"]
 
 _UP = np.array([0.0, 0.0, GRAVITY])
+
+#: The least vertical specific thrust the SE(3) controller is asked for, m/s² (a tenth of g):
+#: its attitude is undefined for a zero force.
+MIN_LIFT = 0.1 * GRAVITY
 
 Array = NDArray[np.float64]
 #: One RotorPy state: x, v m and m/s, q quaternion [i, j, k, w], w rad/s, wind m/s,
@@ -158,8 +164,11 @@ class Multirotor(Vehicle):
         sample without ``a_ext``."""
         P, V = self.params, self.numbers
         a_ref = acceleration_reference(v, u, dt, (P.v_min, P.v_max), P.d_f, V.accel_limit)
-        # within the thrust and tilt of the airframe, altitude first: never a flip
-        a_ref = thrust_command(a_ref, V.thrust_max, V.tilt_max) - _UP
+        # within the thrust and tilt of the airframe, altitude first: never a flip; and never
+        # less lift than MIN_LIFT, where the SE(3) controller's attitude would be undefined
+        force = thrust_command(a_ref, V.thrust_max, V.tilt_max)
+        force[..., 2] = np.maximum(force[..., 2], MIN_LIFT)
+        a_ref = force - _UP
         p_next, v_next = p.copy(), v.copy()
         states = [list(row) for row in self.states]
         rng = list(self.rng)
