@@ -1,11 +1,12 @@
-"""The compiled per-sample model: the built-in controller, point mass and world on numba.
+"""The compiled per-sample model: the built-in controller, vehicles and world on numba.
 
 Contract: :class:`CompiledModel` is a :class:`~uavform.engine.model.SampleModel` over the
 compiled kernels of :mod:`uavform.engine.numba.step`, for batches on the plain model (no
-``[controller]`` option, no ``[disturbances]``). It gives the reference model's numbers
-(to within 1e-12 of each quantity's scale) at the compiled speed, one sample at a time, for
-callers that step the batch from outside. Importing it raises ``ImportError`` when numba is
-missing.
+``[controller]`` option, no ``[disturbances]``) whose members fly the point mass or the
+thrust-limited vehicle (it carries the latter's thrust state and reports its attitude). It gives
+the reference model's numbers (to within 1e-12 of each quantity's scale) at the compiled speed,
+one sample at a time, for callers that step the batch from outside. Importing it raises
+``ImportError`` when numba is missing.
 """
 
 from __future__ import annotations
@@ -20,9 +21,11 @@ from numpy.typing import NDArray
 from uavform.config.batch import BatchParams
 from uavform.engine.model import ModelSample, measure_sample
 from uavform.engine.numba import step as kernels
+from uavform.engine.state import initial_state
 from uavform.model.forces import tracking_term
 from uavform.results.accumulator import SampleMeasures, UavReducer
 from uavform.results.provenance import PAPER_CONTROLLER
+from uavform.vehicles.contract import Attitude
 
 if TYPE_CHECKING:
     from uavform.config.scenario import Scenario
@@ -43,15 +46,20 @@ class CompiledModel:
     def __init__(self, params: BatchParams) -> None:
         if not params.plain:
             raise ValueError("the compiled model runs the plain model only")
+        if params.vehicles is not None and params.vehicles.multirotor.any():
+            raise ValueError("the compiled model does not fly the multirotor")
         self.P = params
         self.reducer = UavReducer(params.dt, params.uav_mask)
         self.offsets = params.v_shape
         self.progress = np.zeros(params.batch)
+        self.force = np.zeros((0, 0, 3))
 
     def reset(self, scenarios: Sequence[Scenario]) -> None:
-        """Start from ``O(−1) = O_V``, every leader at its route's start."""
+        """Start from ``O(−1) = O_V``, every leader at its route's start, every
+        thrust-limited UAV trimmed at its initial velocity."""
         self.offsets = self.P.v_shape
         self.progress = np.zeros(self.P.batch)
+        self.force = kernels.trim(self.P, initial_state(self.P)[1])
 
     def sample(self, k: int, p: Array, v: Array, p_l: Array) -> ModelSample:
         """Sample ``k`` from the true state ``p`` m, ``v`` m/s ``(B, N, 3)``, ``p_l`` m
@@ -80,15 +88,18 @@ class CompiledModel:
             raise ValueError(f"`command` must have shape {m.sample.command.shape} (got {u.shape})")
         return dataclasses.replace(m, sample=dataclasses.replace(m.sample, command=u))
 
-    def attitude(self) -> None:
-        """The point mass has no attitude."""
-        return None
+    def attitude(self) -> Attitude | None:
+        """The UAVs' attitude at the current sample: roll, pitch, yaw rad ``(B, N, 3)`` and
+        thrust m/s² ``(B, N)`` of the thrust-limited members (``NaN`` for point masses);
+        ``None`` when every member flies the point mass."""
+        att = kernels.attitude(self.P, self.force)
+        return None if att is None else Attitude(angles=att[0], thrust=att[1])
 
     def advance(self, p: Array, v: Array, p_l: Array, m: ModelSample) -> tuple[Array, Array, Array]:
-        """The state at ``k + 1`` (eq. 14) under the sample's command; the leaders' arc
-        lengths move with them."""
+        """The state at ``k + 1`` (eq. 14, or the thrust-limited step) under the sample's
+        command; the leaders' arc lengths and the thrust state move with them."""
         s = m.sample
         out = kernels.advance_state(self.P, p, v, p_l, s.command, s.leader_velocity,
-                                    self.progress)  # fmt: skip
-        self.progress = out.sigma
+                                    self.progress, self.force)  # fmt: skip
+        self.progress, self.force = out.sigma, out.force
         return out.p, out.v, out.p_l

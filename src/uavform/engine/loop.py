@@ -1,14 +1,14 @@
 """Simulating scenarios: the public entry points over the batch time loop.
 
-Contract: :func:`simulate_batch` advances ``B`` scenarios together — members may differ in
-UAV count, obstacles, gains, heading, ``Δt`` and duration (padded and masked, see
-:class:`~uavform.config.batch.BatchParams`) — and returns one
-:class:`~uavform.results.run.Run` each; :func:`simulate` is a batch of one (there is no
-second copy of the physics). The built-in controller on the plain model runs compiled
-(:func:`uavform.engine.numba.loop.run_compiled`, the whole run in one compiled loop, swarms
-included); any other controller, vehicle, option or
-disturbance runs on the numpy reference (:class:`~uavform.engine.model.ReferenceModel`)
-through the :class:`~uavform.engine.stepper.Stepper`.
+Contract: :func:`simulate_batch` advances ``B`` scenarios together — members may differ in UAV
+count, obstacles, gains, heading, ``Δt`` and duration (padded and masked, see
+:class:`~uavform.config.batch.BatchParams`) — and returns one :class:`~uavform.results.run.Run`
+each; :func:`simulate` is a batch of one (there is no second copy of the physics). The built-in
+controller on the plain model runs compiled (:func:`uavform.engine.numba.loop.run_compiled`, the
+whole run in one compiled loop, swarms included), its members on the point mass or the
+thrust-limited vehicle; any other controller, vehicle (the multirotor too), option or
+disturbance runs on the numpy reference (:class:`~uavform.engine.model.ReferenceModel`) through
+the :class:`~uavform.engine.stepper.Stepper`.
 """
 
 from __future__ import annotations
@@ -53,11 +53,13 @@ BACKENDS = ("numpy", "numba")
 
 
 def _compiled(name: str, params: BatchParams, custom: bool) -> bool:
-    """Whether the batch runs compiled: the built-in controller and vehicle on the plain
-    model, and numba asked for (``numba``) or installed (``auto``)."""
+    """Whether the batch runs compiled: the built-in controller and vehicles on the plain
+    model, no member on the multirotor, and numba asked for (``numba``) or installed
+    (``auto``)."""
     if name not in ("auto", *BACKENDS):
         raise ValueError(f"`backend` must be one of auto, {', '.join(BACKENDS)} (got {name!r})")
-    if name == "numpy" or custom or not params.plain or params.vehicles is not None:
+    multirotor = params.vehicles is not None and bool(params.vehicles.multirotor.any())
+    if name == "numpy" or custom or not params.plain or multirotor:
         # the compiled kernels are the built-in model only: anything else runs on the
         # reference path, whichever backend was asked for
         return False
@@ -83,7 +85,7 @@ def check_memory(
         raise ValueError(f"`every` must be >= 1 (got {record_every})")
     disturbed = DisturbanceParams.from_scenarios(scenarios) is not None
     plain = VariantParams.from_scenarios(scenarios).plain and not disturbed
-    plain = plain and all(s.vehicle.point_mass for s in scenarios)
+    plain = plain and not any(s.vehicle.model == "multirotor" for s in scenarios)
     numba = backend != "numpy" and plain and not custom and _numba_installed()
     n = max(s.formation.count for s in scenarios)
     # the numpy path holds (B, N, M, S) arrays: obstacle slots times parts per obstacle
@@ -204,6 +206,8 @@ def _run_compiled(
     if rec.progress is not None:
         rec.progress.fill(0.0)  # the straight members' σ_l, as on the reference path
     arrays["progress"] = np.zeros((0, 0)) if rec.progress is None else rec.progress
+    arrays["attitude"] = np.zeros((0, 0, 0, 3)) if rec.attitude is None else rec.attitude
+    arrays["thrust"] = np.zeros((0, 0, 0)) if rec.thrust is None else rec.thrust
     metrics = compiled.run_compiled(params, slots, arrays, progress)
     return dataclasses.replace(rec, metrics=metrics, backend="numba")
 
@@ -253,11 +257,11 @@ def simulate_batch(
     every m-th sample (and the last); ``metrics_only`` keeps none — the measures
     (``Run.metrics()``) still come from every sample. ``backend``: ``"numpy"`` (reference),
     ``"numba"`` (compiled) or ``"auto"`` (numba when installed). Only the built-in controller
-    and vehicle on the plain model run compiled; anything else runs on numpy whatever is
-    asked. Returns one :class:`Run` per scenario, in order, each with its provenance
-    (``Run.provenance``: the backend that actually ran and the controller's name). Raises
-    :class:`~uavform.config.memory.RunTooLargeError` (a ``ValueError`` naming the field to
-    change) before anything is allocated when the batch would need more memory than the
+    and vehicles (not the multirotor) on the plain model run compiled; anything else runs on
+    numpy whatever is asked. Returns one :class:`Run` per scenario, in order, each with its
+    provenance (``Run.provenance``: the backend that actually ran and the controller's name).
+    Raises :class:`~uavform.config.memory.RunTooLargeError` (a ``ValueError`` naming the field
+    to change) before anything is allocated when the batch would need more memory than the
     machine has.
     """
     scenarios = list(scenarios)

@@ -1,12 +1,13 @@
 """The compiled backend (numba): docs/model.md once, for every plain batch.
 
-Records (:mod:`~uavform.engine.numba.records`) → the per-UAV command and the member's
-phases (:mod:`~uavform.engine.numba.command`, with the neighbour searches of
-:mod:`~uavform.engine.numba.neighbours` and :mod:`~uavform.engine.numba.obstacle_tree` and
-the scalar terms of :mod:`~uavform.engine.numba.terms`, the routes of
-:mod:`~uavform.engine.numba.route`) → the measures
-(:mod:`~uavform.engine.numba.measures`) → the time loop (:mod:`~uavform.engine.numba.loop`)
-and the per-sample entry points (:mod:`~uavform.engine.numba.step`).
+Records (:mod:`~uavform.engine.numba.records`) → the per-UAV command and the member's phases
+(:mod:`~uavform.engine.numba.command`, with the neighbour searches of
+:mod:`~uavform.engine.numba.neighbours` and :mod:`~uavform.engine.numba.obstacle_tree` and the
+scalar terms of :mod:`~uavform.engine.numba.terms`, the routes of
+:mod:`~uavform.engine.numba.route`, the vehicle step of :mod:`~uavform.engine.numba.vehicle`) →
+the measures (:mod:`~uavform.engine.numba.measures`) → the time loop
+(:mod:`~uavform.engine.numba.loop`) and the per-sample entry points
+(:mod:`~uavform.engine.numba.step`).
 
 numba's disk cache notices edits of a function's own file only, not of the jitted functions
 it calls in other files; so that an edit of :mod:`~uavform.engine.numba.terms` (say) cannot
@@ -24,6 +25,7 @@ KERNEL_MODULES = (
     "terms",
     "obstacles",
     "route",
+    "vehicle",
     "neighbours",
     "obstacle_tree",
     "records",

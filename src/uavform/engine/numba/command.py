@@ -7,7 +7,9 @@ speed (flag, offsets, centre error), :func:`leader_velocity` the leader speed, a
 all the member's obstacles, or their tree) plus the inter-UAV term (over all pairs, or the
 member's grid), the searches chosen by parameter. :func:`command_task` runs it over
 one task of :data:`~uavform.engine.numba.records.TASK_UAVS` UAVs, :func:`min_separation`
-finishes the sample's minimum separation and :func:`update_task` applies step 5. Every
+finishes the sample's minimum separation and :func:`update_task` applies step 5 with each
+member's vehicle (the point mass, or the thrust-limited model of
+:mod:`uavform.engine.numba.vehicle`). Every
 caller — the whole-run loop of :mod:`uavform.engine.numba.loop` and the per-sample entry
 points of :mod:`uavform.engine.numba.step` — goes through these, so the model is written
 once. Arrays are indexed in place: each new array reference would cost numba an atomic
@@ -47,6 +49,7 @@ from uavform.engine.numba.terms import (
     lead_velocity,
     min_sep_all_pairs,
 )
+from uavform.engine.numba.vehicle import THRUST_LIMITED, speed_clip, thrust_uav
 
 __all__ = [
     "Scratch",
@@ -61,6 +64,7 @@ __all__ = [
     "obstacles",
     "references",
     "scratch",
+    "thrust_task",
     "uav_command",
     "update_task",
 ]
@@ -406,31 +410,48 @@ def min_separation(
 
 @jit(inline=True)
 def update_task(b: int, t: int, md: Model, st: State, u: Array, out: State) -> None:
-    """Step 5 of docs/model.md for the UAVs of task ``t`` of member ``b``: ``w = v + u Δt``, speed
-    clipped to ``[v_min, v_max]`` (``v_min d_f`` where ``w = 0``), then ``p + v Δt``, into
-    ``out.p``, ``out.v`` (which may be ``st``'s). ``u`` ``(B, N, 3)`` m/s²."""
-    p, v, p_out, v_out, frame = st.p, st.v, out.p, out.v, md.frame
+    """Step 5 of docs/model.md for the UAVs of task ``t`` of member ``b`` under ``u``
+    ``(B, N, 3)`` m/s², into ``out.p``, ``out.v`` (which may be ``st``'s), by the member's
+    vehicle ``kind``: the point mass's ``w = v + u Δt``, speed clipped to ``[v_min, v_max]``
+    (``v_min d_f`` where ``w = 0``), then ``p + v Δt``; or the thrust-limited model
+    (:func:`~uavform.engine.numba.vehicle.thrust_uav`), its thrust state from ``st.force``
+    into ``out.force``."""
     mb = md.member[b]
+    if mb.kind == THRUST_LIMITED and st.force.shape[0] > 0:
+        thrust_task(b, t, md, st, u, out)
+        return
+    p, v, p_out, v_out, frame = st.p, st.v, out.p, out.v, md.frame
     dt, vmin, vmax = mb.dt, mb.v_min, mb.v_max
+    d = (frame[b, 0, 0], frame[b, 0, 1], frame[b, 0, 2])
     for i in range(t * TASK_UAVS, min(p.shape[1], (t + 1) * TASK_UAVS)):
-        w0 = v[b, i, 0] + u[b, i, 0] * dt
-        w1 = v[b, i, 1] + u[b, i, 1] * dt
-        w2 = v[b, i, 2] + u[b, i, 2] * dt
-        speed = math.sqrt(dot3(w0, w1, w2, w0, w1, w2))
-        if speed == 0.0:
-            w0, w1, w2 = vmin * frame[b, 0, 0], vmin * frame[b, 0, 1], vmin * frame[b, 0, 2]
-        else:
-            target = speed  # NaN stays NaN
-            if target < vmin:
-                target = vmin
-            if target > vmax:
-                target = vmax
-            ratio = target / speed
-            w0, w1, w2 = w0 * ratio, w1 * ratio, w2 * ratio
+        w = (v[b, i, 0] + u[b, i, 0] * dt, v[b, i, 1] + u[b, i, 1] * dt,
+             v[b, i, 2] + u[b, i, 2] * dt)  # fmt: skip
+        w0, w1, w2 = speed_clip(w, vmin, vmax, d)
         v_out[b, i, 0], v_out[b, i, 1], v_out[b, i, 2] = w0, w1, w2
         p_out[b, i, 0] = p[b, i, 0] + w0 * dt
         p_out[b, i, 1] = p[b, i, 1] + w1 * dt
         p_out[b, i, 2] = p[b, i, 2] + w2 * dt
+
+
+@jit(inline=True)
+def thrust_task(b: int, t: int, md: Model, st: State, u: Array, out: State) -> None:
+    """:func:`update_task` for a thrust-limited member ``b``: every UAV of task ``t``
+    (:func:`~uavform.engine.numba.vehicle.thrust_uav`) from ``st`` into ``out``."""
+    p, v, f, p_out, v_out, f_out, frame = st.p, st.v, st.force, out.p, out.v, out.force, md.frame
+    mb = md.member[b]
+    d = (frame[b, 0, 0], frame[b, 0, 1], frame[b, 0, 2])
+    for i in range(t * TASK_UAVS, min(p.shape[1], (t + 1) * TASK_UAVS)):
+        x, w, g = thrust_uav(
+            (p[b, i, 0], p[b, i, 1], p[b, i, 2]),
+            (v[b, i, 0], v[b, i, 1], v[b, i, 2]),
+            (u[b, i, 0], u[b, i, 1], u[b, i, 2]),
+            (f[b, i, 0], f[b, i, 1], f[b, i, 2]),
+            mb,
+            d,
+        )
+        p_out[b, i, 0], p_out[b, i, 1], p_out[b, i, 2] = x
+        v_out[b, i, 0], v_out[b, i, 1], v_out[b, i, 2] = w
+        f_out[b, i, 0], f_out[b, i, 1], f_out[b, i, 2] = g
 
 
 @jit(inline=True)

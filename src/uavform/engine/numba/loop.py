@@ -1,16 +1,17 @@
 """The whole run of docs/model.md as one compiled time loop per member (the ``numba`` backend).
 
 Contract: :func:`run_compiled` gives what :func:`uavform.engine.loop.run_batch` gives — the
-recorded samples and the measures of every sample — for every plain ``BatchParams``, straight
-or on routes. The time loop is :func:`member_steps`: for each sample of one member, the
-references (on a route, its course and the flag along it), the leader speed, the member's
-grid (if it uses one), the commands (:func:`member_commands`), the measures (a route's too),
-the recording and the update (the leader along its route), all compiled; Python sees the
-batch only between chunks of samples (progress callback, the choice of threads). A member's
-UAV loops run in tasks of :data:`~uavform.engine.numba.records.TASK_UAVS` UAVs: one after
-the other, or — for a member of more than :data:`UAV_PARALLEL` UAVs — across threads; small
-members are spread over the threads instead, whole. Members share nothing, so every split
-gives the same numbers.
+recorded samples and the measures of every sample — for every plain ``BatchParams``, straight or
+on routes, its members flying the point mass or the thrust-limited vehicle (not the multirotor,
+which runs on numpy). The time loop is :func:`member_steps`: for each sample of one member, the
+references (on a route, its course and the flag along it), the leader speed, the member's grid
+(if it uses one), the commands (:func:`member_commands`), the measures (a route's too), the
+recording (a thrust-limited member's attitude too) and the update (each member's vehicle; the
+leader along its route), all compiled; Python sees the batch only between chunks of samples
+(progress callback, the choice of threads). A member's UAV loops run in tasks of
+:data:`~uavform.engine.numba.records.TASK_UAVS` UAVs: one after the other, or — for a member of
+more than :data:`UAV_PARALLEL` UAVs — across threads; small members are spread over the threads
+instead, whole. Members share nothing, so every split gives the same numbers.
 
 The leader speed's ``exp`` (and a route's ``atan2``) is the C library's, which differs from
 numpy's in the last bit for a few per cent of its arguments: a run equals the reference to
@@ -254,7 +255,7 @@ def member_steps(
         fold(b, k, md, st, wk, ms)
         if route is not None and mb.route_on:
             route_fold(b, k, md, st, ms, route)
-        record(b, k, st, wk, rec, route)
+        record(b, k, md, st, wk, rec, route)
         if k < mb.steps:
             if threads is None:
                 _update_tasks(b, md, st, wk)
@@ -437,13 +438,15 @@ def run_compiled(
     ``slot`` ``(K+1,)``: the row of the recording that sample ``k`` goes to, ``−1`` for none;
     ``record`` holds the recording arrays of :class:`uavform.engine.loop.Recording` (filled in
     place; rows of samples past a member's ``K_b`` are left as they are; ``progress`` σ_l
-    ``(S, B)``, or ``(0, 0)`` when no member flies a route). ``progress``, when given, is
+    ``(S, B)``, or ``(0, 0)`` when no member flies a route; ``attitude`` ``(S, B, N, 3)`` and
+    ``thrust`` ``(S, B, N)``, written for the thrust-limited members only, or ``(0, 0, 0, 3)``
+    and ``(0, 0, 0)`` without a ``[vehicle]`` section). ``progress``, when given, is
     called as ``progress(done, total)`` after every chunk of samples (at most :data:`CHUNK`).
     Returns the measures of every sample (the route measures too, on routes).
     """
     prep = prepared(P)
     md = prep.model
-    st, wk, ms = start_state(P), make_work(P, prep.reach, md), _measures(P)
+    st, wk, ms = start_state(P, md.member), make_work(P, prep.reach, md), _measures(P)
     arrays: dict[str, Any] = {f: record[f] for f in Recorder._fields[1:]}
     rec = Recorder(np.ascontiguousarray(slot, dtype=np.int64), **arrays)
     threads = numba.get_num_threads() > 1

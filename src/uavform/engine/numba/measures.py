@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from uavform.engine.numba.records import TASK_UAVS, Measures, Model, Recorder, State, Work
 from uavform.engine.numba.route import project
 from uavform.engine.numba.terms import dot3, jit, lead_velocity, slot_velocity, sq3
+from uavform.engine.numba.vehicle import THRUST_LIMITED, attitude_uav
 from uavform.results.accumulator import SETTLE_TOL
 
 __all__ = ["fold", "measure_task", "record", "route_fold"]
@@ -198,9 +199,13 @@ def route_fold(b: int, k: int, md: Model, st: State, ms: Measures, route: Array)
 
 
 @jit(inline=True)
-def record(b: int, k: int, st: State, wk: Work, rec: Recorder, route: Array | None) -> None:
+def record(
+    b: int, k: int, md: Model, st: State, wk: Work, rec: Recorder, route: Array | None
+) -> None:
     """Sample ``k`` of member ``b`` into its row of the recording, if it has one (the leader's
-    arc length too where members fly routes: ``route`` not ``None``)."""
+    arc length too where members fly routes: ``route`` not ``None``; a thrust-limited
+    member's attitude and thrust under ``st.force``, see
+    :func:`~uavform.engine.numba.vehicle.attitude_uav`)."""
     s = rec.slot[k]
     if s < 0:
         return
@@ -218,3 +223,11 @@ def record(b: int, k: int, st: State, wk: Work, rec: Recorder, route: Array | No
     rec.centre_error[s, b] = wk.e_c[b]
     if route is not None:
         rec.progress[s, b] = st.sigma[b]
+    mb = md.member[b]
+    if mb.kind == THRUST_LIMITED and rec.thrust.shape[0] > 0 and st.force.shape[0] > 0:
+        f = st.force
+        for i in range(p.shape[1]):
+            roll, pitch, thrust = attitude_uav((f[b, i, 0], f[b, i, 1], f[b, i, 2]), mb)
+            rec.attitude[s, b, i, 0], rec.attitude[s, b, i, 1] = roll, pitch
+            rec.attitude[s, b, i, 2] = mb.yaw
+            rec.thrust[s, b, i] = thrust

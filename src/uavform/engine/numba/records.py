@@ -25,7 +25,9 @@ from uavform.engine.numba.obstacle_tree import Tree, obstacle_tree
 from uavform.engine.numba.obstacles import FIELDS
 from uavform.engine.numba.route import ROUTE_FIELDS
 from uavform.engine.numba.terms import borrowed, jit
+from uavform.engine.numba.vehicle import THRUST_LIMITED, trim
 from uavform.engine.state import initial_state
+from uavform.model.thrust import lag_factor
 from uavform.results.accumulator import MetricsAccumulator, stall_samples
 from uavform.results.route_measures import RouteMeasures
 
@@ -50,6 +52,7 @@ __all__ = [
     "pack_parts",
     "pack_route",
     "prepared",
+    "start_force",
     "start_state",
     "swept_bounds",
 ]
@@ -69,7 +72,8 @@ ALL_PAIRS_UAVS = 32
 #: Members with more real obstacles than this use the obstacle tree; with fewer, all of them.
 ALL_PAIRS_OBSTACLES = 32
 
-#: Per-member scalars (one row per member): gains and distances (SI), search choices, sizes.
+#: Per-member scalars (one row per member): gains and distances (SI), the vehicle's numbers
+#: (``kind`` as :attr:`~uavform.config.vehicle_batch.VehicleParams.kind`), search choices, sizes.
 MEMBER = np.dtype(
     [
         (name, np.float64)
@@ -93,9 +97,20 @@ MEMBER = np.dtype(
             "e_scale",
             "rho_max",
             "route_length",
+            # the vehicle (see uavform.engine.numba.vehicle; zeros for a point mass)
+            "thrust_max",
+            "tan_tilt",
+            "alpha_thrust",
+            "alpha_tilt",
+            "drag_linear",
+            "drag_quadratic",
+            "accel_limit",
+            "yaw",
+            "cos_yaw",
+            "sin_yaw",
         )
     ]
-    + [(name, np.int64) for name in ("steps", "need", "n_real", "m_real", "pieces")]
+    + [(name, np.int64) for name in ("steps", "need", "n_real", "m_real", "pieces", "kind")]
     + [(name, np.bool_) for name in ("use_grid", "use_tree", "moving", "route_on", "slot")],
     align=True,
 )
@@ -138,14 +153,17 @@ class Model(NamedTuple):
 
 class State(NamedTuple):
     """The state at sample ``k``, advanced in place: ``p`` m, ``v`` m/s ``(B, N, 3)``,
-    ``p_l`` m ``(B, 3)``, ``o_prev`` = O(k−1) m, leader frame ``(B, N, 3)``, and ``sigma``
-    ``σ_l`` m ``(B,)`` the arc length each leader has flown along its route (0 without)."""
+    ``p_l`` m ``(B, 3)``, ``o_prev`` = O(k−1) m, leader frame ``(B, N, 3)``, ``sigma``
+    ``σ_l`` m ``(B,)`` the arc length each leader has flown along its route (0 without), and
+    ``force`` the thrust-limited members' specific thrust ``f(k−1)`` m/s² ``(B, N, 3)``
+    (shape ``(0, 0, 3)`` when no member flies that model; a point mass's rows unused)."""
 
     p: Array
     v: Array
     p_l: Array
     o_prev: Array
     sigma: Array
+    force: Array
 
 
 class Work(NamedTuple):
@@ -192,6 +210,8 @@ class Recorder(NamedTuple):
     mode: Mask
     centre_error: Array
     progress: Array  # (S, B) m, σ_l (shape (0, 0) when no member flies a route)
+    attitude: Array  # (S, B, N, 3) rad roll, pitch, yaw (shape (0, 0, 0, 3) without vehicles)
+    thrust: Array  # (S, B, N) m/s² (shape (0, 0, 0) without vehicles)
 
 
 def _f64(a: NDArray[np.generic]) -> Array:
@@ -303,6 +323,7 @@ def _make_model(P: BatchParams, use_grid: Mask, use_tree: Mask, bound: Array) ->
         m["route_on"], m["pieces"], m["route_length"] = routes.on, routes.count, routes.length
         assert P.slot_velocity is not None  # set with the routes
         m["slot"] = P.slot_velocity
+    _pack_vehicle(P, m)
     return Model(
         m,
         _f64(np.stack((P.d_f, P.d_r, P.d_u), axis=1)),
@@ -315,6 +336,32 @@ def _make_model(P: BatchParams, use_grid: Mask, use_tree: Mask, bound: Array) ->
         np.concatenate(([0], np.cumsum(P.uav_mask.sum(axis=1)))).astype(np.int64),
         pack_route(P),
     )
+
+
+def _pack_vehicle(P: BatchParams, m: NDArray[np.void]) -> None:
+    """The members' vehicle numbers into their rows ``m`` of :data:`MEMBER`: as
+    :class:`~uavform.config.vehicle_batch.VehicleParams` holds them, with ``tan(tilt_max)``,
+    the lag factors and the heading's yaw (and its cosine and sine) computed here, with
+    numpy's functions, as the numpy vehicle computes them (every member ``kind`` 0 without a
+    ``[vehicle]`` section)."""
+    V = P.vehicles
+    if V is None:
+        return
+    yaw = np.arctan2(P.d_f[:, 1], P.d_f[:, 0])
+    for name, col in (
+        ("kind", V.kind),
+        ("thrust_max", V.thrust_max),
+        ("tan_tilt", np.tan(V.tilt_max)),
+        ("alpha_thrust", lag_factor(V.tau_thrust, P.dt)),
+        ("alpha_tilt", lag_factor(V.tau_attitude, P.dt)),
+        ("drag_linear", V.drag_linear),
+        ("drag_quadratic", V.drag_quadratic),
+        ("accel_limit", V.accel_limit),
+        ("yaw", yaw),
+        ("cos_yaw", np.cos(yaw)),
+        ("sin_yaw", np.sin(yaw)),
+    ):
+        m[name] = col
 
 
 def pack_route(P: BatchParams) -> Array:
@@ -364,11 +411,24 @@ def make_work(P: BatchParams, reach: Array, md: Model) -> Work:
     )
 
 
-def start_state(P: BatchParams) -> State:
+def start_state(P: BatchParams, member: NDArray[np.void]) -> State:
     """The initial state of docs/model.md ("State"), as :func:`uavform.engine.state.initial_state`
-    gives it to every backend, and ``O(−1) = O_V``."""
+    gives it to every backend, ``O(−1) = O_V`` and the thrust-limited members trimmed
+    (:func:`start_force`; ``member``: the batch's :data:`MEMBER` rows)."""
     p, v, p_l = initial_state(P)
-    return State(p, v, p_l, _f64(P.v_shape).copy(), np.zeros(P.batch))
+    return State(p, v, p_l, _f64(P.v_shape).copy(), np.zeros(P.batch), start_force(P, member, v))
+
+
+def start_force(P: BatchParams, member: NDArray[np.void], v: Array) -> Array:
+    """``f(−1)`` m/s² ``(B, N, 3)``: the thrust that holds each thrust-limited UAV's velocity
+    ``v`` m/s ``(B, N, 3)`` against drag (:func:`~uavform.engine.numba.vehicle.trim`; zero
+    rows for other members), or an empty ``(0, 0, 3)`` when no member flies that model
+    (``member``: the batch's :data:`MEMBER` rows)."""
+    if not bool(np.any(member["kind"] == THRUST_LIMITED)):
+        return np.zeros((0, 0, 3))
+    force = np.zeros((P.batch, P.count, 3))
+    trim(member, _f64(v), force)
+    return force
 
 
 # -- inside the compiled entry points: the records as borrowed views ----------------------------
@@ -380,7 +440,7 @@ def lend(md: Model, st: State, wk: Work) -> tuple[Model, State, Work]:
     return (
         Model(b(md.member), b(md.frame), b(md.v_shape), b(md.single_file), b(md.uav_mask),
               b(md.part), b(md.mask), b(md.slots), b(md.slots_off), b(md.route)),
-        State(b(st.p), b(st.v), b(st.p_l), b(st.o_prev), b(st.sigma)),
+        State(b(st.p), b(st.v), b(st.p_l), b(st.o_prev), b(st.sigma), b(st.force)),
         Work(b(wk.part), b(wk.frame), b(wk.tangent), b(wk.rate), b(wk.omega), b(wk.chi),
              b(wk.o_leader), b(wk.offset), b(wk.e_c), b(wk.v_l), b(wk.u), b(wk.clear),
              b(wk.min_sep), b(wk.reach), b(wk.parts)),
@@ -395,7 +455,7 @@ def lend_run(ms: Measures, rec: Recorder) -> tuple[Measures, Recorder]:
         Measures(b(ms.totals), b(ms.run_len), b(ms.mode), b(ms.pos_err_max)),
         Recorder(b(rec.slot), b(rec.position), b(rec.velocity), b(rec.command), b(rec.offset),
                  b(rec.leader_position), b(rec.leader_velocity), b(rec.mode),
-                 b(rec.centre_error), b(rec.progress)),
+                 b(rec.centre_error), b(rec.progress), b(rec.attitude), b(rec.thrust)),
     )  # fmt: skip
 
 

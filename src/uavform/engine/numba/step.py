@@ -12,7 +12,9 @@ that a straight one equals the reference bit for bit (the tests hold it to 1e-12
 whole-run loop takes the C library's ``exp``; on a route the projections take the C
 library's ``atan2`` (see :mod:`uavform.engine.numba.route`). A leader on a route is where its
 arc length ``progress`` says (:func:`sample`, :func:`advance_state`), which the caller
-carries from sample to sample (``Sample.progress``, ``State.sigma``).
+carries from sample to sample (``Sample.progress``, ``State.sigma``); so is a thrust-limited
+member's thrust state (``State.force``, from :func:`trim` at the start; :func:`attitude` reads
+it), which only :func:`advance_state` takes.
 
 Importing this module compiles nothing (the kernels compile on first use and are cached on
 disk); it raises ``ImportError`` when numba is missing, which the engine's ``"auto"`` uses.
@@ -45,8 +47,10 @@ from uavform.engine.numba.records import (
     lend_searches,
     make_work,
     prepared,
+    start_force,
 )
 from uavform.engine.numba.terms import jit
+from uavform.engine.numba.vehicle import THRUST_LIMITED, attitudes
 from uavform.engine.sample import Sample
 from uavform.model.leader import leader_speed
 from uavform.model.routes import Course, slot_velocity
@@ -59,7 +63,9 @@ __all__ = [
     "advance",
     "advance_state",
     "advance_with",
+    "attitude",
     "sample",
+    "trim",
 ]
 
 Array = NDArray[np.float64]
@@ -255,7 +261,7 @@ def sample(
     if not 0 <= k <= P.steps and bool(np.any(md.member["moving"] & md.member["use_tree"])):
         raise ValueError(f"`k` must be within 0 … {P.steps} for moving obstacles (got {k})")
     sigma = np.zeros(P.batch) if progress is None else _f64(progress).copy()
-    st = State(_f64(p), _f64(v), _f64(p_l), _f64(o_prev), sigma)
+    st = State(_f64(p), _f64(v), _f64(p_l), _f64(o_prev), sigma, np.zeros((0, 0, 3)))
     wk = make_work(P, prep.reach, md)
     times = k * P.dt  # as the reference forms t
     plan.references(np.arange(P.batch, dtype=np.int64), _f64(times), md, st, wk, plan.route)
@@ -286,29 +292,63 @@ def sample(
 
 def advance_state(
     P: BatchParams, p: Array, v: Array, p_l: Array, command: Array, leader_velocity: Array,
-    progress: Array | None = None,
+    progress: Array | None = None, force: Array | None = None,
 ) -> State:  # fmt: skip
     """Step 5 of docs/model.md under any command: ``command`` ``(B, N, 3)`` m/s² (a driver's
     own, or :attr:`Sample.command`), ``leader_velocity`` ``(B, 3)`` m/s
     (``Sample.leader_velocity``), state ``p`` m, ``v`` m/s ``(B, N, 3)``, ``p_l`` m ``(B, 3)``
     and ``progress`` σ_l m ``(B,)`` (``Sample.progress``; ``None``: every leader at its
-    route's start). Returns the new state (``p``, ``v``, ``p_l``, ``sigma``; ``o_prev`` empty);
-    the inputs are not changed."""
+    route's start), each member on its own vehicle: a thrust-limited one from the specific
+    thrust ``force`` ``f(k−1)`` m/s² ``(B, N, 3)`` (the last step's ``State.force``;
+    ``None``: :func:`trim` at ``v``). Returns the new state (``p``, ``v``, ``p_l``,
+    ``sigma``, ``force`` ``f(k)``, empty ``(0, 0, 3)`` when no member flies the
+    thrust-limited model; ``o_prev`` empty); the inputs are not changed."""
     prep = prepared(P)
     md = prep.model
     sigma = np.zeros(P.batch) if progress is None else _f64(progress)
-    st = State(_f64(p), _f64(v), _f64(p_l), np.zeros((0, 0, 3)), sigma)
+    if not _thrust_limited(md):
+        f = np.zeros((0, 0, 3))
+    else:
+        f = start_force(P, md.member, v) if force is None else _f64(force)
+    st = State(_f64(p), _f64(v), _f64(p_l), np.zeros((0, 0, 3)), sigma, f)
     out = State(np.empty_like(st.p), np.empty_like(st.v), np.empty_like(st.p_l), st.o_prev,
-                np.empty_like(sigma))  # fmt: skip
+                np.empty_like(sigma), np.empty_like(f))  # fmt: skip
     _advance(md, st, _f64(command), _f64(leader_velocity), out, _plan(prep).route)
     return out
+
+
+def _thrust_limited(md: Model) -> bool:
+    """Whether some member of ``md`` flies the thrust-limited model."""
+    return bool(np.any(md.member["kind"] == THRUST_LIMITED))
+
+
+def trim(P: BatchParams, v: Array) -> Array:
+    """``f(−1)`` m/s² ``(B, N, 3)``: the specific thrust that holds each thrust-limited
+    UAV's velocity ``v`` m/s ``(B, N, 3)`` against drag, where the run starts (zero rows for
+    the other members; ``(0, 0, 3)`` when no member flies that model)."""
+    return start_force(P, prepared(P).model.member, v)
+
+
+def attitude(P: BatchParams, force: Array) -> tuple[Array, Array] | None:
+    """The attitude under the specific thrust ``force`` m/s² ``(B, N, 3)`` (``State.force``):
+    roll, pitch and the heading's yaw rad ``(B, N, 3)`` and the thrust's magnitude m/s²
+    ``(B, N)``, as the numpy thrust-limited vehicle gives them (``NaN`` for the members of
+    another model); ``None`` without a ``[vehicle]`` section."""
+    if P.vehicles is None:
+        return None
+    md = prepared(P).model
+    angles, thrust = np.full((P.batch, P.count, 3), np.nan), np.full((P.batch, P.count), np.nan)
+    if _thrust_limited(md):
+        attitudes(md.member, _f64(force), angles, thrust)
+    return angles, thrust
 
 
 def advance_with(
     P: BatchParams, p: Array, v: Array, p_l: Array, command: Array, leader_velocity: Array,
     progress: Array | None = None,
 ) -> tuple[Array, Array, Array]:  # fmt: skip
-    """The new ``(p, v, p_l)`` of :func:`advance_state` (same arguments)."""
+    """The new ``(p, v, p_l)`` of :func:`advance_state` (same arguments; a thrust-limited
+    member steps from the trim at ``v``, having no thrust state here)."""
     out = advance_state(P, p, v, p_l, command, leader_velocity, progress)
     return out.p, out.v, out.p_l
 
