@@ -89,7 +89,7 @@ def lag_thrust(force: Array, command: Array, alpha_thrust: Array, alpha_tilt: Ar
         b_cmd = np.where(mag_cmd[..., None] > 0, command / mag_cmd[..., None], b)
     d = b + a_r * (b_cmd - b)
     d /= np.linalg.norm(d, axis=-1, keepdims=True)
-    along = np.maximum(np.sum(command * d, axis=-1), 0.0)  # the command on the new axis
+    along = np.maximum(np.einsum("...i,...i->...", command, d), 0.0)  # the command on d
     out: Array = (mag + a_t * (along - mag))[..., None] * d
     return out
 

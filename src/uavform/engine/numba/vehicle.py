@@ -103,8 +103,9 @@ def thrust_command(a: Vec, thrust_max: float, tan_tilt: float) -> Vec:
 @jit(inline=True)
 def lag(force: Vec, command: Vec, alpha_thrust: float, alpha_tilt: float) -> Vec:
     """The specific thrust m/s² one step on from ``force`` toward ``command`` (m/s²): the
-    magnitude by ``alpha_thrust``, the direction by ``alpha_tilt`` and renormalised (a zero
-    command keeps the direction; a zero ``force`` points up)."""
+    direction by ``alpha_tilt`` and renormalised (a zero command keeps the direction; a zero
+    ``force`` points up), the magnitude by ``alpha_thrust`` toward the command projected on the
+    new direction (``max(c·d, 0)``, as :func:`uavform.model.thrust.lag_thrust`)."""
     f0, f1, f2 = force
     c0, c1, c2 = command
     mag = math.sqrt(sq3(f0, f1, f2))
@@ -122,7 +123,10 @@ def lag(force: Vec, command: Vec, alpha_thrust: float, alpha_tilt: float) -> Vec
     d2 = b2 + alpha_tilt * (e2 - b2)
     norm = math.sqrt(sq3(d0, d1, d2))
     d0, d1, d2 = d0 / norm, d1 / norm, d2 / norm
-    thrust = mag + alpha_thrust * (mag_cmd - mag)
+    along = dot3(c0, c1, c2, d0, d1, d2)  # the command on the new axis
+    if along < 0.0:  # np.maximum: NaN stays NaN
+        along = 0.0
+    thrust = mag + alpha_thrust * (along - mag)
     return thrust * d0, thrust * d1, thrust * d2
 
 
