@@ -49,7 +49,7 @@ from uavform.engine.numba.terms import (
     lead_velocity,
     min_sep_all_pairs,
 )
-from uavform.engine.numba.vehicle import THRUST_LIMITED, speed_clip, thrust_uav
+from uavform.engine.numba.vehicle import THRUST_LIMITED, thrust_uav
 
 __all__ = [
     "Scratch",
@@ -409,31 +409,44 @@ def min_separation(
 
 
 @jit(inline=True)
-def update_task(b: int, t: int, md: Model, st: State, u: Array, out: State) -> None:
+def update_task(
+    b: int, t: int, md: Model, st: State, u: Array, out: State, thrust: Array | None
+) -> None:
     """Step 5 of docs/model.md for the UAVs of task ``t`` of member ``b`` under ``u``
     ``(B, N, 3)`` m/s², into ``out.p``, ``out.v`` (which may be ``st``'s), by the member's
     vehicle ``kind``: the point mass's ``w = v + u Δt``, speed clipped to ``[v_min, v_max]``
     (``v_min d_f`` where ``w = 0``), then ``p + v Δt``; or the thrust-limited model
     (:func:`~uavform.engine.numba.vehicle.thrust_uav`), its thrust state from ``st.force``
-    into ``out.force``."""
+    into ``out.force``. ``thrust``: ``st.force`` where members may fly that model, ``None``
+    for point masses only (then no vehicle code is compiled here)."""
     mb = md.member[b]
-    if mb.kind == THRUST_LIMITED and st.force.shape[0] > 0:
-        thrust_task(b, t, md, st, u, out)
+    if thrust is not None and mb.kind == THRUST_LIMITED:
+        thrust_task(b, t, md, st, u, out)  # a call of its own: the point mass's loop stays lean
         return
     p, v, p_out, v_out, frame = st.p, st.v, out.p, out.v, md.frame
     dt, vmin, vmax = mb.dt, mb.v_min, mb.v_max
-    d = (frame[b, 0, 0], frame[b, 0, 1], frame[b, 0, 2])
     for i in range(t * TASK_UAVS, min(p.shape[1], (t + 1) * TASK_UAVS)):
-        w = (v[b, i, 0] + u[b, i, 0] * dt, v[b, i, 1] + u[b, i, 1] * dt,
-             v[b, i, 2] + u[b, i, 2] * dt)  # fmt: skip
-        w0, w1, w2 = speed_clip(w, vmin, vmax, d)
+        w0 = v[b, i, 0] + u[b, i, 0] * dt
+        w1 = v[b, i, 1] + u[b, i, 1] * dt
+        w2 = v[b, i, 2] + u[b, i, 2] * dt
+        speed = math.sqrt(dot3(w0, w1, w2, w0, w1, w2))
+        if speed == 0.0:
+            w0, w1, w2 = vmin * frame[b, 0, 0], vmin * frame[b, 0, 1], vmin * frame[b, 0, 2]
+        else:
+            target = speed  # NaN stays NaN
+            if target < vmin:
+                target = vmin
+            if target > vmax:
+                target = vmax
+            ratio = target / speed
+            w0, w1, w2 = w0 * ratio, w1 * ratio, w2 * ratio
         v_out[b, i, 0], v_out[b, i, 1], v_out[b, i, 2] = w0, w1, w2
         p_out[b, i, 0] = p[b, i, 0] + w0 * dt
         p_out[b, i, 1] = p[b, i, 1] + w1 * dt
         p_out[b, i, 2] = p[b, i, 2] + w2 * dt
 
 
-@jit(inline=True)
+@jit()
 def thrust_task(b: int, t: int, md: Model, st: State, u: Array, out: State) -> None:
     """:func:`update_task` for a thrust-limited member ``b``: every UAV of task ``t``
     (:func:`~uavform.engine.numba.vehicle.thrust_uav`) from ``st`` into ``out``."""

@@ -94,9 +94,11 @@ UAV_PARALLEL = 1024
 # ``prange`` indices are made int64 first. The choices that pick code are types instead:
 # ``grid`` (an empty Grid: search a grid; None: all pairs), ``tree`` (a Tree; None: all
 # obstacles), ``route`` (the route pieces: members that fly routes; None: straight ones, whose
-# loops then hold no route code) and ``threads`` (an int: the member's UAV tasks across
-# threads; None: here). numba drops the branches an ``is None`` test rules out, so each
-# combination compiles only its code.
+# loops then hold no route code), ``thrust`` (the thrust state ``State.force``: a batch with
+# members on the thrust-limited model; None: point masses only, whose loops then hold no
+# vehicle code) and ``threads`` (an int: the member's UAV tasks across threads; None: here).
+# numba drops the branches an ``is None`` test rules out, so each combination compiles only
+# its code.
 # A ``prange`` body calls only functions that numba does not inline into it (its parallel
 # pass mishandles inlined bodies: a member's flag came out wrong): these are such calls.
 @jit()
@@ -117,9 +119,9 @@ def _measure_task(
 
 
 @jit()
-def _update_task(b: int, t: int, md: Model, st: State, wk: Work) -> None:
+def _update_task(b: int, t: int, md: Model, st: State, wk: Work, thrust: Array | None) -> None:
     """``update_task`` (in place) as a call of its own."""
-    update_task(b, t, md, st, wk.u, st)
+    update_task(b, t, md, st, wk.u, st, thrust)
 
 
 @jit(inline=True)
@@ -176,17 +178,18 @@ def _measure_tasks_threaded(
 
 
 @jit(inline=True)
-def _update_tasks(b: int, md: Model, st: State, wk: Work) -> None:
-    """Step 5 of member ``b``'s UAVs, in place, task by task."""
+def _update_tasks(b: int, md: Model, st: State, wk: Work, thrust: Array | None) -> None:
+    """Step 5 of member ``b``'s UAVs, in place, task by task (``thrust`` as for
+    :func:`~uavform.engine.numba.command.update_task`)."""
     for t in range(wk.parts.shape[1]):
-        update_task(b, t, md, st, wk.u, st)
+        update_task(b, t, md, st, wk.u, st, thrust)
 
 
 @jit(parallel=True)
-def _update_tasks_threaded(b: int, md: Model, st: State, wk: Work) -> None:
+def _update_tasks_threaded(b: int, md: Model, st: State, wk: Work, thrust: Array | None) -> None:
     """Step 5 of member ``b``'s UAVs, in place, tasks spread over numba's threads."""
     for t in numba.prange(wk.parts.shape[1]):
-        _update_task(b, int(np.int64(t)), md, st, wk)
+        _update_task(b, int(np.int64(t)), md, st, wk, thrust)
 
 
 @jit(inline=True)
@@ -236,11 +239,12 @@ def member_steps(
     grid: Grid | None,
     tree: Tree | None,
     route: Array | None,
+    thrust: Array | None,
     threads: int | None,
 ) -> None:
     """The time loop: samples ``k_lo … k_hi−1`` (those up to ``K_b``) of member ``b``, the
-    steps 1–5 of docs/model.md, the measures and the recording (searches, route and threads
-    as above)."""
+    steps 1–5 of docs/model.md, the measures and the recording (searches, route, thrust and
+    threads as above)."""
     mb = md.member[b]
     bufs = scratch()
     o_prev, o_leader = st.o_prev, wk.o_leader
@@ -255,12 +259,12 @@ def member_steps(
         fold(b, k, md, st, wk, ms)
         if route is not None and mb.route_on:
             route_fold(b, k, md, st, ms, route)
-        record(b, k, md, st, wk, rec, route)
+        record(b, k, md, st, wk, rec, route, thrust)
         if k < mb.steps:
             if threads is None:
-                _update_tasks(b, md, st, wk)
+                _update_tasks(b, md, st, wk, thrust)
             else:
-                _update_tasks_threaded(b, md, st, wk)
+                _update_tasks_threaded(b, md, st, wk, thrust)
             advance_leader(b, md, st, wk.v_l, st, route)
         for i in range(o_prev.shape[1]):
             for a in range(3):
@@ -271,17 +275,18 @@ def member_steps(
 def _lent_steps(
     b: int, k_lo: int, k_hi: int, md: Model, st: State, wk: Work, ms: Measures,
     rec: Recorder, grid: Grid | None, tree: Tree | None, route: Array | None,
-    threads: int | None,
+    thrust: Array | None, threads: int | None,
 ) -> None:  # fmt: skip
     """:func:`member_steps` on borrowed views of the records (see
     :func:`~uavform.engine.numba.terms.borrowed`). Made here, in a call of its own: numba's
-    parallel loops cannot take them, and the search and route arguments must reach
+    parallel loops cannot take them, and the search, route and thrust arguments must reach
     ``member_steps`` as arguments for their ``is None`` branches to be dropped."""
     md, st, wk = lend(md, st, wk)
     ms, rec = lend_run(ms, rec)
     grid, tree = lend_searches(grid, tree)
     pieces = None if route is None else md.route  # the borrowed view
-    member_steps(b, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, pieces, threads)
+    force = None if thrust is None else st.force
+    member_steps(b, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, pieces, force, threads)
 
 
 @jit()
@@ -297,11 +302,13 @@ def _run_members(
     grid: Grid | None,
     tree: Tree | None,
     route: Array | None,
+    thrust: Array | None,
     threads: int | None,
 ) -> None:
     """:func:`member_steps` for ``members``, one after the other."""
     for t in range(members.size):
-        _lent_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, threads)
+        _lent_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, thrust,
+                    threads)  # fmt: skip
 
 
 @jit(parallel=True)
@@ -317,12 +324,14 @@ def _run_members_threaded(
     grid: Grid | None,
     tree: Tree | None,
     route: Array | None,
+    thrust: Array | None,
     none: None,
 ) -> None:
     """:func:`member_steps` for ``members``, spread over numba's threads (each member's own
     tasks on its thread: ``none`` is ``None``)."""
     for t in numba.prange(members.size):
-        _lent_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, none)
+        _lent_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, thrust,
+                    none)  # fmt: skip
 
 
 def empty_grid() -> Grid:
@@ -450,6 +459,7 @@ def run_compiled(
     arrays: dict[str, Any] = {f: record[f] for f in Recorder._fields[1:]}
     rec = Recorder(np.ascontiguousarray(slot, dtype=np.int64), **arrays)
     threads = numba.get_num_threads() > 1
+    thrust = st.force if st.force.shape[0] > 0 else None  # members on the thrust-limited model
     runs: list[tuple[Callable[..., None], tuple[Any, ...]]] = []
     for members, grid, tree, route, wide in groups(md, prep.tree):
         if wide:
@@ -466,7 +476,7 @@ def run_compiled(
         probing = any(isinstance(r, Choice) and r.probing for r, _ in runs)
         k_hi = min(K1, k_lo + (1 if probing else chunk))
         for run, (members, grid, tree, route) in runs:
-            run(members, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, None)
+            run(members, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, thrust, None)
         k_lo = k_hi
         if progress is not None:
             progress(k_hi, K1)
@@ -491,8 +501,9 @@ def _run_members_wide(
     grid: Grid | None,
     tree: Tree | None,
     route: Array | None,
+    thrust: Array | None,
     _: None,
 ) -> None:
     """:func:`_run_members` with the member's UAV tasks across threads."""
     threads = numba.get_num_threads()
-    _run_members(members, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, threads)
+    _run_members(members, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, thrust, threads)

@@ -23,7 +23,7 @@ from uavform.engine.numba.terms import dot3, jit, lead_velocity, slot_velocity, 
 from uavform.engine.numba.vehicle import THRUST_LIMITED, attitude_uav
 from uavform.results.accumulator import SETTLE_TOL
 
-__all__ = ["fold", "measure_task", "record", "route_fold"]
+__all__ = ["fold", "measure_task", "record", "record_attitude", "route_fold"]
 
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
@@ -200,12 +200,13 @@ def route_fold(b: int, k: int, md: Model, st: State, ms: Measures, route: Array)
 
 @jit(inline=True)
 def record(
-    b: int, k: int, md: Model, st: State, wk: Work, rec: Recorder, route: Array | None
-) -> None:
+    b: int, k: int, md: Model, st: State, wk: Work, rec: Recorder, route: Array | None,
+    thrust: Array | None,
+) -> None:  # fmt: skip
     """Sample ``k`` of member ``b`` into its row of the recording, if it has one (the leader's
     arc length too where members fly routes: ``route`` not ``None``; a thrust-limited
-    member's attitude and thrust under ``st.force``, see
-    :func:`~uavform.engine.numba.vehicle.attitude_uav`)."""
+    member's attitude and thrust under ``st.force`` where members may fly that model:
+    ``thrust`` not ``None``, see :func:`~uavform.engine.numba.vehicle.attitude_uav`)."""
     s = rec.slot[k]
     if s < 0:
         return
@@ -223,11 +224,18 @@ def record(
     rec.centre_error[s, b] = wk.e_c[b]
     if route is not None:
         rec.progress[s, b] = st.sigma[b]
-    mb = md.member[b]
-    if mb.kind == THRUST_LIMITED and rec.thrust.shape[0] > 0 and st.force.shape[0] > 0:
-        f = st.force
-        for i in range(p.shape[1]):
-            roll, pitch, thrust = attitude_uav((f[b, i, 0], f[b, i, 1], f[b, i, 2]), mb)
-            rec.attitude[s, b, i, 0], rec.attitude[s, b, i, 1] = roll, pitch
-            rec.attitude[s, b, i, 2] = mb.yaw
-            rec.thrust[s, b, i] = thrust
+    if thrust is not None and md.member[b].kind == THRUST_LIMITED and rec.thrust.shape[0] > 0:
+        record_attitude(b, s, md, st, rec)
+
+
+@jit()
+def record_attitude(b: int, s: int, md: Model, st: State, rec: Recorder) -> None:
+    """The attitude and thrust of thrust-limited member ``b`` under ``st.force``
+    (:func:`~uavform.engine.numba.vehicle.attitude_uav`) into row ``s`` of the recording (a
+    call of its own, out of the recording's loop)."""
+    f, mb = st.force, md.member[b]
+    for i in range(f.shape[1]):
+        roll, pitch, thrust = attitude_uav((f[b, i, 0], f[b, i, 1], f[b, i, 2]), mb)
+        rec.attitude[s, b, i, 0], rec.attitude[s, b, i, 1] = roll, pitch
+        rec.attitude[s, b, i, 2] = mb.yaw
+        rec.thrust[s, b, i] = thrust

@@ -171,13 +171,17 @@ def _member_commands(
 
 
 @jit()
-def _advance(md: Model, st: State, u: Array, v_l: Array, out: State, route: Array | None) -> None:
+def _advance(
+    md: Model, st: State, u: Array, v_l: Array, out: State, route: Array | None,
+    thrust: Array | None,
+) -> None:  # fmt: skip
     """Step 5 of every member under command ``u`` ``(B, N, 3)`` m/s² and leader velocity
     ``v_l`` ``(B, 3)`` m/s, from ``st`` into ``out`` (a leader on a route along it; ``route``
-    the route pieces, ``None`` when no member flies one)."""
+    the route pieces, ``None`` when no member flies one; ``thrust`` ``st.force``, ``None``
+    when no member flies the thrust-limited model)."""
     for b in range(st.p.shape[0]):
         for t in range(-(-st.p.shape[1] // TASK_UAVS)):
-            update_task(b, t, md, st, u, out)
+            update_task(b, t, md, st, u, out, thrust)
         advance_leader(b, md, st, v_l, out, route)
 
 
@@ -313,7 +317,8 @@ def advance_state(
     st = State(_f64(p), _f64(v), _f64(p_l), np.zeros((0, 0, 3)), sigma, f)
     out = State(np.empty_like(st.p), np.empty_like(st.v), np.empty_like(st.p_l), st.o_prev,
                 np.empty_like(sigma), np.empty_like(f))  # fmt: skip
-    _advance(md, st, _f64(command), _f64(leader_velocity), out, _plan(prep).route)
+    thrust = f if f.shape[0] > 0 else None
+    _advance(md, st, _f64(command), _f64(leader_velocity), out, _plan(prep).route, thrust)
     return out
 
 

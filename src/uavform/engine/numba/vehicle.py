@@ -6,7 +6,8 @@ functions of :mod:`uavform.model.thrust` and :mod:`uavform.model.geometry` (sums
 :func:`~uavform.engine.numba.terms.dot3` and :func:`~uavform.engine.numba.terms.sq3` say).
 
 - :func:`speed_clip`: eq. 14's ``w · clip(‖w‖, v_min, v_max) / ‖w‖`` (``v_min d_f`` where
-  ``w = 0``), the point mass's velocity update and the thrust-limited model's speed governor.
+  ``w = 0``), the point mass's next velocity, which the thrust-limited model aims at (the
+  point mass itself keeps its own loop in :func:`~uavform.engine.numba.command.update_task`).
 - :func:`thrust_uav`: the thrust-limited model's step — the reference ``a_ref = sat((v* −
   v)/Δt, a_lim)`` with ``v*`` the point mass's next velocity, the thrust command within
   ``thrust_max`` and ``tilt_max`` (:func:`thrust_command`), the specific thrust ``f(k)``
