@@ -322,20 +322,23 @@ def test_crossings_cross_the_route_at_right_angles_after_its_turns() -> None:
 
 
 # -- sweeps without a route -----------------------------------------------------------------------
-#: Fingerprints (sha256 of the ordered run ids) of small sweeps of every structure, measured
-#: on main at e90b037, before routes reached the sweeps: a sweep without a route keeps its ids
-#: (and so its stored databases resume).
+#: Fingerprints (sha256 of the ordered run ids) of small sweeps of every structure: a sweep
+#: without a route keeps its ids (and so its stored databases resume). First measured at e90b037,
+#: before routes reached the sweeps; re-measured on f7d7624 (the tree before the [vehicle]
+#: section) with numpy 2.4.6, pydantic 2.13.4 and tomli-w 1.2.0, because the e90b037 values no
+#: longer match on f7d7624 itself with these libraries: the ids follow the libraries' random
+#: streams and text, so a database resumes only under the versions that made it.
 STRAIGHT = {
     "canyon": ('generator = "canyon"\nbends = [1, 2]\nbend = [0.0, 3.0]',
-               "96a415bbb157577c167b0afaa3826a28024d18a2a48ee9e3819a7f89444efbac"),
+               "4ce38293e0a4044a06043535af43871a7b48532c71cce3e9b60aeca6900a17d9"),
     "urban": ('generator = "urban"\norientation = "across"',
-              "145082df50b154c131939fffe8c158c265d0dced10179cd82a82b36e845ee4fe"),
+              "2f5d2c0231c6a8a3757f9a7b844dd41674b2af163fca6a7bf8c2b2267fb90645"),
     "crossing": ('generator = "crossing"\ncount = [1, 3]\nshape = "cylinder"',
-                 "dc4efa32f4b3a9b8d0b0296a9167ea9a1e5360bc913bc5feac9fed0c4aa444e3"),
+                 "22a4c26cd72cb181388e3b7595a74c0ade2ec9db0b7109b656b980ea5f5a6374"),
     "gap-walls": ('generator = "gap"\nshape = "wall"\ncount = [1, 2]',
-                  "bd4daf31fb38dca51db14ae2ea7685c64945ba653c960433c5bc3c2d0b2e4372"),
+                  "d75c443e8221cce46c1276ddd4275921c95c92959f0b8e60744eade1bcbf712b"),
     "forest": ('generator = "forest"\nshape = "cylinder"\nmin_gap = 5.0',
-               "0a49dcba060f220cb1d55d71bb88209edf795e26c46d7d415020a605d0e1b5a8"),
+               "8e2747b236458072dbd93ac019d0112adc9ee8a97057f7c0008bead1988f92d2"),
 }  # fmt: skip
 
 
