@@ -34,11 +34,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
-from uavform.config.vehicle_batch import VehicleParams
 from uavform.model.airframe import GRAVITY, Airframe
 from uavform.model.thrust import acceleration_reference, drag_accel, thrust_command
-from uavform.vehicles.contract import Attitude, Vehicle, VehicleStep
-from uavform.vehicles.thrust_limited import heading_yaw
+from uavform.vehicles.contract import Attitude, VehicleStep
+from uavform.vehicles.thrust_limited import AirframeVehicle, heading_yaw
 
 __all__ = ["MIN_LIFT", "Multirotor", "MultirotorStep", "rotorpy_params"]
 
@@ -96,21 +95,13 @@ class MultirotorStep(VehicleStep):
     rng: tuple[Any, ...] = ()
 
 
-class Multirotor(Vehicle):
+class Multirotor(AirframeVehicle):
     """RotorPy quadrotors for the multirotor members of a batch (see the module docstring)."""
 
     name = "multirotor"
 
     def __init__(self) -> None:
         self.states: tuple[tuple[State | None, ...], ...] = ()
-
-    @property
-    def numbers(self) -> VehicleParams:
-        """The batch's vehicle numbers."""
-        V = self.params.vehicles
-        if V is None:
-            raise ValueError("the multirotor needs a [vehicle] section")
-        return V
 
     def reset(self, params: BatchParams) -> None:
         """A RotorPy body and SE(3) controller per multirotor UAV; the random stream."""

@@ -30,7 +30,7 @@ from uavform.model.thrust import (
 )
 from uavform.vehicles.contract import Attitude, Vehicle, VehicleStep
 
-__all__ = ["ThrustLimited", "ThrustStep", "heading_yaw"]
+__all__ = ["AirframeVehicle", "ThrustLimited", "ThrustStep", "heading_yaw"]
 
 Array = NDArray[np.float64]
 
@@ -50,7 +50,19 @@ class ThrustStep(VehicleStep):
     force: Array = None  # type: ignore[assignment]
 
 
-class ThrustLimited(Vehicle):
+class AirframeVehicle(Vehicle):
+    """A vehicle whose numbers come from the batch's ``[vehicle]`` sections."""
+
+    @property
+    def numbers(self) -> VehicleParams:
+        """The batch's vehicle numbers (``ValueError`` when no member has a ``[vehicle]``)."""
+        V = self.params.vehicles
+        if V is None:
+            raise ValueError(f"the {self.name} vehicle needs a [vehicle] section")
+        return V
+
+
+class ThrustLimited(AirframeVehicle):
     """The thrust-limited model with the numbers of each member's ``[vehicle]`` section (see
     the module docstring); members that fly another model are computed too, with their
     point-mass *off* values, and ignored by the caller."""
@@ -60,14 +72,6 @@ class ThrustLimited(Vehicle):
     def __init__(self) -> None:
         self.force = np.zeros((0, 0, 3))
         self.yaw = np.zeros(0)
-
-    @property
-    def numbers(self) -> VehicleParams:
-        """The batch's vehicle numbers."""
-        V = self.params.vehicles
-        if V is None:
-            raise ValueError("the thrust-limited vehicle needs a [vehicle] section")
-        return V
 
     def reset(self, params: BatchParams) -> None:
         """The lag factors per member; level hover thrust until :meth:`begin`."""

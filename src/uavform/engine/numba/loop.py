@@ -9,13 +9,11 @@ references (on a route, its course and the flag along it), the leader speed, the
 recording (a thrust-limited member's attitude too) and the update (each member's vehicle; the
 leader along its route), all compiled; Python sees the batch only between chunks of samples
 (progress callback, the choice of threads). A member's UAV loops run in tasks of
-:data:`~uavform.engine.numba.records.TASK_UAVS` UAVs: one after the other, or — for a member of
-more than :data:`UAV_PARALLEL` UAVs — across threads; small members are spread over the threads
-instead, whole. Members share nothing, so every split gives the same numbers.
-
-The leader speed's ``exp`` (and a route's ``atan2``) is the C library's, which differs from
-numpy's in the last bit for a few per cent of its arguments: a run equals the reference to
-within rounding (the tests hold it to 1e-12 of each quantity's scale), not bit for bit.
+:data:`~uavform.engine.numba.records.TASK_UAVS` UAVs, one after the other or (more than
+:data:`UAV_PARALLEL` UAVs) across threads; small members are spread over threads whole. Members
+share nothing, so every split gives the same numbers. The C library's ``exp`` (and ``atan2``)
+differ from numpy's in the last bit for a few per cent of arguments: a run equals the
+reference within rounding (the tests: 1e-12 of each quantity's scale), not bit for bit.
 """
 
 from __future__ import annotations
@@ -81,26 +79,18 @@ Index = NDArray[np.int64]
 CHUNK = 500
 #: UAV-samples per compiled call at least, so that a swarm reports progress now and then.
 CHUNK_WORK = 2_000_000
-#: Batches of fewer members run on one thread: a parallel region waits at its end for every
-#: thread, and on a shared machine a descheduled one costs a scheduler slice (~10 ms) per call.
+#: Batches of fewer members run on one thread: a parallel region waits for every thread, and a
+#: descheduled one costs a scheduler slice (~10 ms) per call on a shared machine.
 PARALLEL_MEMBERS = 8
 #: A member with more real UAVs than this (on the grid) may have its UAVs split across threads.
 UAV_PARALLEL = 1024
 
 
-# numba compiles a callee once per distinct argument type, and a constant argument has a type
-# of its own (``f(x, False)`` and ``f(x, flag)`` are two compilations of the whole call tree),
-# as has a ``prange`` index (uint64): so no jitted call below passes a constant, and
-# ``prange`` indices are made int64 first. The choices that pick code are types instead:
-# ``grid`` (an empty Grid: search a grid; None: all pairs), ``tree`` (a Tree; None: all
-# obstacles), ``route`` (the route pieces: members that fly routes; None: straight ones, whose
-# loops then hold no route code), ``thrust`` (the thrust state ``State.force``: a batch with
-# members on the thrust-limited model; None: point masses only, whose loops then hold no
-# vehicle code) and ``threads`` (an int: the member's UAV tasks across threads; None: here).
-# numba drops the branches an ``is None`` test rules out, so each combination compiles only
-# its code.
-# A ``prange`` body calls only functions that numba does not inline into it (its parallel
-# pass mishandles inlined bodies: a member's flag came out wrong): these are such calls.
+# numba compiles a callee once per argument type (a constant has its own), so no jitted call
+# passes a constant and ``prange`` indices are made int64. Code is chosen by type: ``grid``,
+# ``tree``, ``route`` (pieces | None: straight), ``thrust`` (``State.force`` | None: point masses)
+# and ``threads`` (int | None); numba drops the branches an ``is None`` rules out. A ``prange``
+# body calls only functions numba does not inline (its parallel pass got them wrong): these.
 @jit()
 def _command_task(
     b: int, t: int, c: Local, md: Model, st: State, wk: Work, grid: Grid | None,
