@@ -35,6 +35,7 @@ from rich.markup import escape
 from rich.table import Table
 
 import uavform
+from _envs import env_rates
 from _members import batch_members
 from _vehicles import vehicle_rates
 from baseline import simulate_baseline
@@ -311,6 +312,15 @@ class Bench:
                     "simulated, 5 UAVs")
             )  # fmt: skip
 
+    def envs(self) -> None:
+        """The learning environment at 1, 64 and 1,024 members, beside the engine's own rate
+        on the same members (needs the ``learn`` extra and numba)."""
+        if "numba" not in self.usable:
+            self.add(Row("envs", "vector env", "", None, "", note="needs numba"))
+            return
+        for r in env_rates(self.s.repeats == 1):
+            self.add(Row("envs", f"{r.what}, B={r.size}", "numba", r.rate, r.unit, note=r.note))
+
     def versus(self, commit: str) -> None:
         """The batch rows against ``commit`` (the tree before the engine was opened), measured
         in this run by :mod:`versus` (fresh interpreters, the two trees taking turns)."""
@@ -577,8 +587,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--only", metavar="PART", action="append",
-        help="run only this part (repeatable): paper, batch, stepped, vehicles, versus, swarm, "
-        "cli, compile, memory",
+        help="run only this part (repeatable): paper, batch, stepped, vehicles, envs, versus, "
+        "swarm, cli, compile, memory",
     )  # fmt: skip
     args = parser.parse_args(argv)
     console = Console(highlight=False, width=None if sys.stdout.isatty() else 160)
@@ -604,6 +614,7 @@ def main(argv: list[str] | None = None) -> int:
             ("batch", bench.batch),
             ("stepped", bench.stepped),
             ("vehicles", bench.vehicles),
+            ("envs", bench.envs),
         ]
         if args.versus:
             parts.append(("versus", lambda: bench.versus(args.versus)))

@@ -43,13 +43,13 @@ def test_variants_always_take_the_numpy_path(backend: str) -> None:
     sc = load_scenario("paper", {"controller.escape_gain": 0.5})
     params = BatchParams.from_scenarios([sc] * 40)  # 200 agents: auto would pick numba
     assert not params.controller_plain
-    assert engine._compiled(backend, params, False) is False
+    assert engine.compiled_batch(backend, params, False) is False
 
 
 def test_unknown_backend_is_still_refused_with_variants() -> None:
     params = BatchParams.from_scenarios([load_scenario("paper", {"controller.accel_max": 5.0})])
     with pytest.raises(ValueError, match="backend"):
-        engine._compiled("gpu", params, False)
+        engine.compiled_batch("gpu", params, False)
 
 
 # -- the scenario section ---------------------------------------------------------------------

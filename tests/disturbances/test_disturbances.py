@@ -18,7 +18,7 @@ from uavform import Run, Scenario
 from uavform.config.batch import BatchParams
 from uavform.disturbances.record import DISTURBANCE_METRICS, DisturbanceTrace
 from uavform.engine import reference as plain
-from uavform.engine.loop import _compiled, simulate, simulate_batch
+from uavform.engine.loop import compiled_batch, simulate, simulate_batch
 from uavform.model.geometry import offsets_to_world
 
 TRUE_ARRAYS = (
@@ -115,9 +115,9 @@ def test_every_option_at_zero_takes_the_disturbed_path_and_gives_the_same_number
 def test_a_disturbed_batch_runs_numpy_whatever_the_backend() -> None:
     P = BatchParams.from_scenarios([uavform.load_scenario("paper", ALL_ON)])
     for name in ("numba", "auto", "numpy"):
-        assert _compiled(name, P, False) is False
+        assert compiled_batch(name, P, False) is False
     with pytest.raises(ValueError, match="backend"):
-        _compiled("fortran", P, False)
+        compiled_batch("fortran", P, False)
 
 
 def test_the_scenario_without_disturbances_dumps_no_disturbance_table() -> None:

@@ -238,7 +238,7 @@ def test_mixed_route_batches_run_compiled_and_match_numpy(seed: int) -> None:
     more than 25 m/s for 18 s its leader cannot finish the 503 m, and its centre ends on the
     second lap (past half the route); the straight member has no route measures."""
     scenarios = _mixed_batch(seed)
-    assert engine._compiled("numba", BatchParams.from_scenarios(scenarios), False)
+    assert engine.compiled_batch("numba", BatchParams.from_scenarios(scenarios), False)
     a, b = assert_batch_matches_numpy(scenarios)
     assert a[0].provenance["backend"] == "numba" and b[0].provenance["backend"] == "numpy"
     loop = a[0].metrics()
@@ -308,7 +308,7 @@ def test_the_compiled_orbit_flies_the_circle_at_the_speed_of_eq3() -> None:
 def test_check_memory_counts_route_batches_as_compiled() -> None:
     """A route batch runs compiled whenever numba is there, and the memory check agrees."""
     scenarios = _mixed_batch(0)
-    assert engine._compiled("auto", BatchParams.from_scenarios(scenarios), False)
+    assert engine.compiled_batch("auto", BatchParams.from_scenarios(scenarios), False)
     engine.check_memory(scenarios, backend="numba")
 
 
@@ -319,7 +319,7 @@ def test_route_builtins_run_compiled_and_match_numpy() -> None:
     measures, and the street and the canyon do put the formation in single file."""
     cut = {"orbit": 15.0, "urban-corner": 18.0, "zigzag-canyon": 20.0}
     scenarios = [load_scenario(n, {"simulation.duration": d}) for n, d in cut.items()]
-    assert engine._compiled("auto", BatchParams.from_scenarios(scenarios), False)
+    assert engine.compiled_batch("auto", BatchParams.from_scenarios(scenarios), False)
     a, _ = assert_batch_matches_numpy(scenarios)
     assert all(run.provenance["backend"] == "numba" for run in a)
     assert all(run.metrics()["single_file_fraction"] > 0.0 for run in a[1:])

@@ -311,7 +311,7 @@ def test_mixed_shape_runs_match_numpy(search: str, monkeypatch: pytest.MonkeyPat
         monkeypatch.setattr(records, "ALL_PAIRS_OBSTACLES", 0)
     scs = _mixed_scenarios()
     params = BatchParams.from_scenarios(scs)
-    assert engine._compiled("numba", params, False)
+    assert engine.compiled_batch("numba", params, False)
     a = simulate_batch(scs, backend="numba")
     b = simulate_batch(scs, backend="numpy")
     for ra, rb in zip(a, b, strict=True):
@@ -334,5 +334,5 @@ def test_mixed_shape_runs_match_numpy(search: str, monkeypatch: pytest.MonkeyPat
 def test_check_memory_and_the_engine_agree_on_shapes() -> None:
     """A shape world is compiled when numba is asked for, and the memory check counts it so."""
     scs = _mixed_scenarios()
-    assert engine._compiled("auto", BatchParams.from_scenarios(scs), False)
+    assert engine.compiled_batch("auto", BatchParams.from_scenarios(scs), False)
     engine.check_memory(scs, backend="numba")

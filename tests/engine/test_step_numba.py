@@ -388,9 +388,9 @@ def test_auto_backend_is_numba_for_small_and_large_batches() -> None:
 
     sc = uavform.load_scenario("paper")
     for batch in (1, 20):
-        assert engine._compiled("auto", BatchParams.from_scenarios([sc] * batch), False)
+        assert engine.compiled_batch("auto", BatchParams.from_scenarios([sc] * batch), False)
     swarmish = uavform.load_scenario("paper", {"formation.count": 40})
-    assert engine._compiled("auto", BatchParams.from_scenarios([swarmish]), False)
+    assert engine.compiled_batch("auto", BatchParams.from_scenarios([swarmish]), False)
 
 
 def test_import_raises_importerror_without_numba(monkeypatch: pytest.MonkeyPatch) -> None:

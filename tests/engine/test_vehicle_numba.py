@@ -135,7 +135,7 @@ def test_mixed_vehicle_batches_run_compiled_and_match_numpy(seed: int) -> None:
     equals the reference's: every recorded array (attitude and thrust too, ``NaN`` for the
     point masses) within 1e-12 of its scale, and every measure."""
     scenarios = _mixed_batch(seed)
-    assert engine._compiled("numba", BatchParams.from_scenarios(scenarios), False)
+    assert engine.compiled_batch("numba", BatchParams.from_scenarios(scenarios), False)
     a, b = assert_batch_matches_numpy(scenarios)
     assert a[0].provenance["backend"] == "numba" and b[0].provenance["backend"] == "numpy"
     assert a[0].attitude is None and a[1].attitude is not None and a[1].thrust is not None
@@ -199,6 +199,6 @@ def test_only_the_multirotor_stays_on_numpy(monkeypatch: pytest.MonkeyPatch) -> 
     monkeypatch.setattr(engine, "check_batch", lambda shape, *_: shapes.append(shape))
     multi = [*scenarios, load_scenario("paper", {"vehicle.model": "multirotor"})]
     for batch, compiled in ((scenarios, True), (multi, False)):
-        assert engine._compiled("auto", BatchParams.from_scenarios(batch), False) is compiled
+        assert engine.compiled_batch("auto", BatchParams.from_scenarios(batch), False) is compiled
         engine.check_memory(batch)
         assert shapes[-1].fused is compiled

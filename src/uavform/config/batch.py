@@ -123,8 +123,15 @@ class BatchParams:
         return int(self.v_shape.shape[1])
 
     @classmethod
-    def from_scenarios(cls, scenarios: Sequence[Scenario]) -> BatchParams:
-        """Stack ``scenarios`` into padded, masked arrays (see the class docstring)."""
+    def from_scenarios(
+        cls, scenarios: Sequence[Scenario], obstacles: ObstacleParams | None = None
+    ) -> BatchParams:
+        """Stack ``scenarios`` into padded, masked arrays (see the class docstring).
+
+        ``obstacles``: their obstacles already stacked (:meth:`ObstacleParams.stack` of rows
+        kept from earlier batches, which saves the per-obstacle work when members are swapped
+        one at a time); ``None``: built from the scenarios.
+        """
         if not scenarios:
             raise ValueError("`scenarios` must not be empty")
         b_count = len(scenarios)
@@ -144,7 +151,10 @@ class BatchParams:
 
         heading = col(lambda s: s.leader.heading)
         d_f, d_r, d_u = leader_frame(heading)
-        obstacles = ObstacleParams.from_lists([s.obstacles for s in scenarios])
+        if obstacles is None:
+            obstacles = ObstacleParams.from_lists([s.obstacles for s in scenarios])
+        elif obstacles.kind.shape[0] != b_count:
+            raise ValueError(f"`obstacles` holds {obstacles.kind.shape[0]} members, not {b_count}")
         routes, slot = _routes(scenarios)
         centers, radii = obstacles.bounds()
         return cls(

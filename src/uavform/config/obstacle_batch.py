@@ -64,6 +64,32 @@ class ObstacleParams:
         return cls(kind, center, radius, half, axis, velocity, shape)
 
     @classmethod
+    def stack(cls, rows: Sequence[ObstacleParams]) -> ObstacleParams:
+        """The members of ``rows`` (each a batch of its own) as one batch, padded to the
+        largest obstacle and part counts exactly as :meth:`from_lists` pads."""
+        if not rows:
+            raise ValueError("`rows` must not be empty")
+        b = sum(r.kind.shape[0] for r in rows)
+        m = max(r.kind.shape[1] for r in rows)
+        s = max(r.kind.shape[2] for r in rows)
+        kind = np.full((b, m, s), -1, dtype=np.int64)
+        center, half = np.zeros((b, m, s, 3)), np.zeros((b, m, s, 3))
+        radius, axis = np.zeros((b, m, s)), np.zeros((b, m, s, 2))
+        axis[..., 0] = 1.0
+        velocity = np.zeros((b, m, 3))
+        shape = np.full((b, m), -1, dtype=np.int64)
+        i = 0
+        for r in rows:
+            n, rm, rs = r.kind.shape
+            rows_ = slice(i, i + n)
+            kind[rows_, :rm, :rs], center[rows_, :rm, :rs] = r.kind, r.center
+            radius[rows_, :rm, :rs], half[rows_, :rm, :rs] = r.radius, r.half
+            axis[rows_, :rm, :rs], velocity[rows_, :rm] = r.axis, r.velocity
+            shape[rows_, :rm] = r.shape
+            i += n
+        return cls(kind, center, radius, half, axis, velocity, shape)
+
+    @classmethod
     def spheres(cls, centers: Array, radii: Array, mask: NDArray[np.bool_]) -> ObstacleParams:
         """Spheres at rest from centres m ``(B, M, 3)``, radii m ``(B, M)`` and ``mask``
         ``(B, M)`` (one part each)."""

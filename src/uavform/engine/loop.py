@@ -40,6 +40,7 @@ __all__ = [
     "BACKENDS",
     "Backend",
     "check_memory",
+    "compiled_batch",
     "make_stepper",
     "run_batch",
     "simulate",
@@ -52,7 +53,7 @@ Backend = Literal["auto", "numpy", "numba"]
 BACKENDS = ("numpy", "numba")
 
 
-def _compiled(name: str, params: BatchParams, custom: bool) -> bool:
+def compiled_batch(name: str, params: BatchParams, custom: bool) -> bool:
     """Whether the batch runs compiled: the built-in controller and vehicles on the plain
     model, no member on the multirotor, and numba asked for (``numba``) or installed
     (``auto``)."""
@@ -179,7 +180,7 @@ def _stepper(
             f"{world.mask.shape[0]} rows)"
         )
     model: SampleModel
-    if _compiled(backend, params, _custom(parts)):
+    if compiled_batch(backend, params, _custom(parts)):
         from uavform.engine.compiled import CompiledModel
 
         model = CompiledModel(params)
@@ -230,7 +231,7 @@ def run_batch(
         raise ValueError(f"`every` must be >= 1 (got {every})")
     params = BatchParams.from_scenarios(list(scenarios))
     parts = (controller, vehicle, world)
-    if _compiled(backend, params, _custom(parts)):
+    if compiled_batch(backend, params, _custom(parts)):
         return _run_compiled(params, every, record, progress)
     return _stepper(scenarios, params, parts, backend, every, record, True).run(progress)
 

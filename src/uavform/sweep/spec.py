@@ -40,7 +40,17 @@ from uavform.sweep.generators import (
 )
 from uavform.sweep.routes import RouteField, draw_route
 
-__all__ = ["MAX_RUNS", "RunSpec", "SweepFile", "SweepPlan", "load_sweep", "run_id"]
+__all__ = [
+    "MAX_RUNS",
+    "RunSpec",
+    "SweepBase",
+    "SweepFile",
+    "SweepPlan",
+    "draw_run",
+    "load_sweep",
+    "read_sweep",
+    "run_id",
+]
 
 #: A sweep larger than this is refused as a likely mistake in the grid.
 MAX_RUNS = 1_000_000
@@ -285,13 +295,24 @@ class _Problems:
         raise ScenarioError(lines)
 
 
-def load_sweep(path: str | Path, *, base_override: Scenario | None = None) -> SweepPlan:
-    """Read, validate and expand the sweep file at ``path`` into a :class:`SweepPlan`.
+@dataclass(frozen=True)
+class SweepBase:
+    """A validated sweep file before its runs are drawn: the file, its ``name``, its grid
+    ``points`` and each point's scenario (``scenarios``, the base with ``[set]`` and the
+    point applied), and whether the file fixes ``simulation.seed`` (``seeded``)."""
 
-    ``base_override``, when given, is the base scenario instead of the file's ``base``.
-    Raises :class:`~uavform.config.scenario.ScenarioError` (``error: FILE: FIELD: RULE`` lines) on a
-    bad file, a bad base scenario, or any run whose scenario would be invalid.
-    """
+    path: Path
+    text: str
+    file: SweepFile
+    name: str
+    points: tuple[dict[str, Any], ...]
+    scenarios: tuple[Scenario, ...]
+    seeded: bool
+
+
+def read_sweep(path: str | Path, *, base_override: Scenario | None = None) -> SweepBase:
+    """Read and validate the sweep file at ``path`` and its grid points (see
+    :func:`load_sweep`), without drawing a run."""
     path = Path(path)
     sweep, text = _read_file(path)
     source = str(path)
@@ -311,7 +332,7 @@ def load_sweep(path: str | Path, *, base_override: Scenario | None = None) -> Sw
     grid_keys = list(sweep.grid)
     points = [dict(zip(grid_keys, combo, strict=True)) for combo in
               itertools.product(*sweep.grid.values())]  # fmt: skip
-    point_scenarios: list[Scenario | None] = []
+    point_scenarios: list[Scenario] = []
     for g, point in enumerate(points):
         try:
             overrides = {**point, **({"obstacles": []} if clear_base else {})}
@@ -319,37 +340,55 @@ def load_sweep(path: str | Path, *, base_override: Scenario | None = None) -> Sw
         except ScenarioError as exc:
             labels = {k: _quoted("grid", k) for k in point}
             problems.add(exc, labels, "grid", f"grid point {g}: {_show(point)}")
-            point_scenarios.append(None)
     problems.raise_if_any()
-
-    n_runs = len(points) * sweep.samples
-    children = np.random.SeedSequence(sweep.seed).spawn(sweep.samples if sweep.paired else n_runs)
     seeded = "simulation.seed" in sweep.fixed or "simulation.seed" in sweep.grid
+    return SweepBase(path, text, sweep, name, tuple(points), tuple(point_scenarios), seeded)
+
+
+def load_sweep(path: str | Path, *, base_override: Scenario | None = None) -> SweepPlan:
+    """Read, validate and expand the sweep file at ``path`` into a :class:`SweepPlan`.
+
+    ``base_override``, when given, is the base scenario instead of the file's ``base``.
+    Raises :class:`~uavform.config.scenario.ScenarioError` (``error: FILE: FIELD: RULE`` lines) on a
+    bad file, a bad base scenario, or any run whose scenario would be invalid.
+    """
+    base = read_sweep(path, base_override=base_override)
+    sweep, problems = base.file, _Problems(str(base.path))
+    n_runs = len(base.points) * sweep.samples
+    children = np.random.SeedSequence(sweep.seed).spawn(sweep.samples if sweep.paired else n_runs)
     runs: list[RunSpec] = []
-    for g, (point, sc_g) in enumerate(zip(points, point_scenarios, strict=True)):
-        assert sc_g is not None  # every grid point validated above
+    for g in range(len(base.points)):
         for s in range(sweep.samples):
             index = g * sweep.samples + s
             child = children[s if sweep.paired else index]
-            spec = _expand_run(sweep, name, index, g, s, point, sc_g, child, seeded, problems)
+            spec = _expand_run(base, index, g, s, child, problems)
             if spec is not None:
                 runs.append(spec)
     problems.raise_if_any()
-    return SweepPlan(path, text, sweep, name, tuple(points), tuple(runs))
+    return SweepPlan(base.path, base.text, sweep, base.name, base.points, tuple(runs))
+
+
+def draw_run(base: SweepBase, point: int, child: np.random.SeedSequence, index: int = 0) -> RunSpec:
+    """One run of grid point ``point`` of ``base`` drawn from ``child`` (as the sweep draws
+    its run ``index``); raises :class:`~uavform.config.scenario.ScenarioError` when the draw
+    gives an invalid scenario."""
+    problems = _Problems(str(base.path))
+    spec = _expand_run(base, index, point, 0, child, problems)
+    problems.raise_if_any()
+    assert spec is not None  # no problem: a run
+    return spec
 
 
 def _expand_run(
-    sweep: SweepFile,
-    name: str,
+    base: SweepBase,
     index: int,
     g: int,
     s: int,
-    point: dict[str, Any],
-    sc_g: Scenario,
     child: np.random.SeedSequence,
-    seeded: bool,
     problems: _Problems,
 ) -> RunSpec | None:
+    sweep, name, seeded = base.file, base.name, base.seeded
+    point, sc_g = base.points[g], base.scenarios[g]
     where = f"run {index}: grid point {g}, sample {s}"
     try:
         draws = {key: dist.draw(_stream(child, key)) for key, dist in sweep.random.items()}

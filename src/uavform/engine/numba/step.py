@@ -246,11 +246,12 @@ def _plan(prep: Prepared) -> _Plan:
 
 def sample(
     P: BatchParams, p: Array, v: Array, p_l: Array, o_prev: Array, *, search: Search = "auto",
-    k: int = 0, progress: Array | None = None,
+    k: int | Index = 0, progress: Array | None = None,
 ) -> Sample:  # fmt: skip
     """Steps 1–4 of docs/model.md at sample ``k`` (time ``k Δt``, where moving obstacles
-    are), each leader at arc length ``progress`` m ``(B,)`` along its route (``None``: at
-    its start); as :func:`uavform.engine.reference.sample`.
+    are; ``k`` an int, or one per member ``(B,)`` when members keep their own clocks, as a
+    learning environment's do), each leader at arc length ``progress`` m ``(B,)`` along its
+    route (``None``: at its start); as :func:`uavform.engine.reference.sample`.
 
     ``p`` m, ``v`` m/s: ``(B, N, 3)``; ``p_l`` m ``(B, 3)``; ``o_prev`` = O(k−1), m, leader
     frame, ``(B, N, 3)``. ``search`` picks the neighbour search: ``"auto"`` (all pairs up to
@@ -262,12 +263,14 @@ def sample(
     """
     prep = prepared(P, search)
     plan, md = _plan(prep), prep.model
-    if not 0 <= k <= P.steps and bool(np.any(md.member["moving"] & md.member["use_tree"])):
+    ks = np.asarray(k, dtype=np.int64)
+    outside = bool(np.any((ks < 0) | (ks > P.steps)))
+    if outside and bool(np.any(md.member["moving"] & md.member["use_tree"])):
         raise ValueError(f"`k` must be within 0 … {P.steps} for moving obstacles (got {k})")
     sigma = np.zeros(P.batch) if progress is None else _f64(progress).copy()
     st = State(_f64(p), _f64(v), _f64(p_l), _f64(o_prev), sigma, np.zeros((0, 0, 3)))
     wk = make_work(P, prep.reach, md)
-    times = k * P.dt  # as the reference forms t
+    times = ks * P.dt  # as the reference forms t
     plan.references(np.arange(P.batch, dtype=np.int64), _f64(times), md, st, wk, plan.route)
     speed = leader_speed(wk.e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)
     wk.v_l[:] = speed[:, None] * wk.tangent

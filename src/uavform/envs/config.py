@@ -1,0 +1,164 @@
+"""The learning environments' options, validated once for every kind of environment.
+
+Contract: :func:`env_config` checks the keyword arguments that ``gymnasium.make``,
+``gymnasium.make_vec`` and :func:`uavform.envs.parallel_env` pass on and returns an
+:class:`EnvConfig`; a bad value raises ``ValueError`` (a bad scenario or sweep file
+:class:`~uavform.config.scenario.ScenarioError`, one ``error: …`` line per problem).
+:class:`EpisodeDraws` draws each episode's scenario from a sweep file's distributions
+(domain randomisation).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from uavform.config.scenario import Scenario, ScenarioError, load_scenario
+from uavform.engine.loop import BACKENDS, Backend
+from uavform.envs.episodes import Parts
+from uavform.envs.observation import Features
+from uavform.envs.reward import Weights
+from uavform.sweep.spec import SweepBase, draw_run, read_sweep
+
+__all__ = ["ACTION_MODES", "EnvConfig", "EpisodeDraws", "env_config"]
+
+#: How an action becomes the command: added to the controller's, or the command itself.
+ACTION_MODES = ("residual", "direct")
+
+#: Draws in a row that may give invalid scenarios before a sweep file is refused.
+_MAX_TRIES = 100
+
+
+class EpisodeDraws:
+    """Scenarios drawn from the distributions of the sweep file at ``path`` (its grid points,
+    ``[random]`` fields, ``[route]`` and generated ``[obstacles]``; docs/sweeps.md)."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.base: SweepBase = read_sweep(path)
+        self.path = Path(path)
+
+    @property
+    def first(self) -> Scenario:
+        """The first grid point's scenario before any draw (its formation sets the spaces)."""
+        return self.base.scenarios[0]
+
+    def draw(self, rng: np.random.Generator) -> Scenario:
+        """One episode's scenario: a grid point uniformly, then every random field, from
+        ``rng``; a draw that gives an invalid scenario is drawn again (up to 100 times)."""
+        last: ScenarioError | None = None
+        for _ in range(_MAX_TRIES):
+            g = int(rng.integers(len(self.base.points)))
+            child = np.random.SeedSequence(int(rng.integers(2**63 - 1)))
+            try:
+                return draw_run(self.base, g, child).scenario
+            except ScenarioError as exc:
+                last = exc
+        assert last is not None
+        raise ScenarioError(
+            [*last.lines, f"error: {self.path}: {_MAX_TRIES} draws in a row gave invalid scenarios"]
+        )
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The validated options of a learning environment (docs/learning.md, "Options").
+
+    ``scenario``: the episodes' scenario (with ``draws``: the sweep base's first, which fixes
+    the UAV count); ``draws``: each episode's scenario drawn from a sweep file (``None``:
+    always ``scenario``); ``action_mode``: ``"residual"`` (command = the controller's +
+    ``action_scale`` · action) or ``"direct"`` (command = ``action_scale`` · action), m/s²;
+    ``features``: what each UAV observes; ``weights``: the reward's; ``clearance_margin`` m:
+    where the clearance term starts; ``separation_floor`` m: the separation that ends an
+    episode (``None``: a quarter of each scenario's ``d_col``); ``parts``: a controller,
+    vehicle and world of the caller's (each ``None``: the built-in one); ``backend``: as in
+    :func:`uavform.simulate`.
+    """
+
+    scenario: Scenario
+    draws: EpisodeDraws | None
+    action_mode: Literal["residual", "direct"]
+    action_scale: float
+    features: Features
+    weights: Weights
+    clearance_margin: float
+    separation_floor: float | None
+    parts: Parts
+    backend: Backend
+
+    @property
+    def count(self) -> int:
+        """``N``, the UAVs of every episode."""
+        return self.scenario.formation.count
+
+    def copy_parts(self) -> Parts:
+        """The caller's parts, copied: each environment drives its own."""
+        return copy.deepcopy(self.parts)
+
+
+def _positive(name: str, value: float) -> float:
+    value = float(value)
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"`{name}` must be a positive finite number (got {value})")
+    return value
+
+
+def env_config(
+    scenario: str | Path | Scenario = "paper",
+    *,
+    sweep: str | Path | None = None,
+    action_mode: str = "residual",
+    action_scale: float = 5.0,
+    obstacles: int = 2,
+    neighbours: int = 2,
+    reach: float = 50.0,
+    weights: Weights | dict[str, float] | None = None,
+    clearance_margin: float = 5.0,
+    separation_floor: float | None = None,
+    controller: object = None,
+    vehicle: object = None,
+    world: object = None,
+    backend: str = "auto",
+) -> EnvConfig:
+    """The :class:`EnvConfig` of these options (see its docstring; ``scenario`` a built-in
+    name, a TOML path or a :class:`~uavform.config.scenario.Scenario`; ``obstacles``,
+    ``neighbours`` and ``reach`` m: :class:`~uavform.envs.observation.Features`)."""
+    from uavform.controllers.contract import Controller
+    from uavform.vehicles.contract import Vehicle
+    from uavform.world.contract import World
+
+    if action_mode not in ACTION_MODES:
+        raise ValueError(
+            f"`action_mode` must be one of {', '.join(ACTION_MODES)} (got {action_mode!r})"
+        )
+    if backend not in ("auto", *BACKENDS):
+        raise ValueError(f"`backend` must be one of auto, {', '.join(BACKENDS)} (got {backend!r})")
+    for name, part, kind in (("controller", controller, Controller), ("vehicle", vehicle, Vehicle),
+                             ("world", world, World)):  # fmt: skip
+        if part is not None and not isinstance(part, kind):
+            raise ValueError(
+                f"`{name}` must be a uavform.{kind.__name__} (got {type(part).__name__})"
+            )
+    draws = None if sweep is None else EpisodeDraws(sweep)
+    if draws is not None:
+        sc = draws.first
+    elif isinstance(scenario, Scenario):
+        sc = scenario
+    else:
+        sc = load_scenario(scenario)
+    floor = None if separation_floor is None else _positive("separation_floor", separation_floor)
+    return EnvConfig(
+        scenario=sc,
+        draws=draws,
+        action_mode=action_mode,  # type: ignore[arg-type]
+        action_scale=_positive("action_scale", action_scale),
+        features=Features(int(obstacles), int(neighbours), float(reach)),
+        weights=Weights.of(weights),
+        clearance_margin=_positive("clearance_margin", clearance_margin),
+        separation_floor=floor,
+        parts=(controller, vehicle, world),  # type: ignore[arg-type]
+        backend=backend,  # type: ignore[arg-type]
+    )

@@ -1,0 +1,281 @@
+"""The batched episodes under the learning environments: members that keep their own clocks.
+
+Contract: an :class:`Episodes` holds ``B`` members, each flying its own episode of its own
+scenario: its sample index ``k`` ``(B,)``, its true state (``p``, ``v`` ``(B, N, 3)``, ``p_l``
+``(B, 3)``, SI units) and the engine's :class:`~uavform.engine.sample.Sample` at that index
+(the reference, the controller's command, separation and clearance). :meth:`~Episodes.step`
+advances every member by one sample under the commands it is given, then starts the members
+it is told to over again at sample 0 (on new scenarios, if given) — the others fly on.
+
+Two implementations, one numbers:
+
+- :class:`CompiledEpisodes`: the built-in controller on the plain model, members on the point
+  mass or the thrust-limited vehicle, on the compiled per-sample kernels
+  (:mod:`uavform.engine.numba.step`) with one clock per member: any subset restarts.
+- :class:`SteppedEpisodes`: anything else (a controller, vehicle or world of your own, a
+  ``[controller]`` option, ``[disturbances]``, the multirotor) through the engine's
+  :class:`~uavform.engine.stepper.Stepper`: every member restarts together.
+
+:func:`episodes_for` picks one.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavform.config.batch import BatchParams
+from uavform.config.obstacle_batch import ObstacleParams
+from uavform.config.scenario import Scenario
+from uavform.controllers.contract import Controller
+from uavform.engine.course import course_at
+from uavform.engine.loop import Backend, compiled_batch, make_stepper
+from uavform.engine.model import ReferenceModel
+from uavform.engine.sample import Sample
+from uavform.engine.state import initial_state
+from uavform.vehicles.contract import Vehicle
+from uavform.world.contract import Frame, World
+from uavform.world.shapes import builtin_world
+
+__all__ = ["CompiledEpisodes", "Episodes", "Parts", "SteppedEpisodes", "episodes_for"]
+
+Array = NDArray[np.float64]
+Index = NDArray[np.int64]
+Mask = NDArray[np.bool_]
+
+#: A caller's own parts: controller, vehicle and world (each ``None``: the built-in one).
+Parts = tuple[Controller | None, Vehicle | None, World | None]
+
+
+class Episodes(Protocol):
+    """What the environments read and drive (see the module docstring)."""
+
+    #: Whether :meth:`step` can restart a subset of the members.
+    per_member: bool
+    scenarios: tuple[Scenario, ...]
+    params: BatchParams
+    world: World
+    k: Index
+    p: Array
+    v: Array
+    p_l: Array
+    sample: Sample
+    active: Mask
+
+    def frame(self) -> Frame:
+        """The leader frame ``(d_f, d_r, d_u)`` of every member at its sample, each ``(B, 3)``
+        (on a route, the frame where the leader is along it)."""
+
+    def step(
+        self,
+        command: Array,
+        restart: Index | None = None,
+        scenarios: Sequence[Scenario] | None = None,
+    ) -> None:
+        """Advance every member under ``command`` m/s² ``(B, N, 3)``, then start the members
+        ``restart`` again at sample 0 (on ``scenarios``, one each, when given)."""
+
+    def restart(self, members: Index, scenarios: Sequence[Scenario] | None = None) -> None:
+        """Start ``members`` again at sample 0 (on ``scenarios``, one each, when given)."""
+
+
+def episodes_for(scenarios: Sequence[Scenario], parts: Parts, backend: Backend) -> Episodes:
+    """:class:`CompiledEpisodes` where the batch runs compiled (the built-in parts on the plain
+    model, no multirotor, numba installed and not turned off by ``backend="numpy"``), else
+    :class:`SteppedEpisodes`."""
+    params = BatchParams.from_scenarios(list(scenarios))
+    if compiled_batch(backend, params, any(part is not None for part in parts)):
+        return CompiledEpisodes(scenarios)
+    return SteppedEpisodes(scenarios, parts, backend)
+
+
+def _frame(params: BatchParams, sample: Sample) -> Frame:
+    """The leader frame at each member's sample (the route's where it flies one)."""
+    if params.routes is None:
+        return params.d_f, params.d_r, params.d_u
+    assert sample.progress is not None  # set on routes
+    return course_at(params, sample.progress).frame
+
+
+def _count(scenarios: Sequence[Scenario], new: Sequence[Scenario]) -> None:
+    """Refuse new scenarios whose formations differ in size from the batch's."""
+    n = scenarios[0].formation.count
+    for s in new:
+        if s.formation.count != n:
+            raise ValueError(
+                f"every episode of a batch must fly {n} UAVs (scenario {s.name!r} has "
+                f"{s.formation.count})"
+            )
+
+
+class CompiledEpisodes:
+    """The members on the compiled kernels, one clock each (see the module docstring)."""
+
+    per_member = True
+
+    def __init__(self, scenarios: Sequence[Scenario]) -> None:
+        self._kernels = importlib.import_module("uavform.engine.numba.step")
+        self._rows = [ObstacleParams.from_lists([s.obstacles]) for s in scenarios]
+        self._build(tuple(scenarios))
+        P = self.params
+        self.k = np.zeros(P.batch, dtype=np.int64)
+        self.p, self.v, self.p_l = initial_state(P)
+        self.offsets = P.v_shape.copy()
+        self.progress = np.zeros(P.batch)
+        self.force = self._kernels.trim(P, self.v)
+        self.active = P.uav_mask
+        self._resample()
+
+    def _build(self, scenarios: tuple[Scenario, ...]) -> None:
+        """The batch of ``scenarios`` (their obstacles from the kept rows)."""
+        P = BatchParams.from_scenarios(scenarios, ObstacleParams.stack(self._rows))
+        if not P.plain or (P.vehicles is not None and bool(P.vehicles.multirotor.any())):
+            raise ValueError(
+                "compiled episodes fly the built-in controller on the plain model, on the "
+                "point mass or the thrust-limited vehicle"
+            )
+        self.scenarios, self.params, self.world = scenarios, P, builtin_world(P)
+        self.active = P.uav_mask
+
+    def _resample(self) -> None:
+        """The sample of every member at its own ``k``."""
+        self.sample = self._kernels.sample(
+            self.params, self.p, self.v, self.p_l, self.offsets, k=self.k, progress=self.progress
+        )
+
+    def frame(self) -> Frame:
+        """See :meth:`Episodes.frame`."""
+        return _frame(self.params, self.sample)
+
+    def step(
+        self,
+        command: Array,
+        restart: Index | None = None,
+        scenarios: Sequence[Scenario] | None = None,
+    ) -> None:
+        """See :meth:`Episodes.step` (the restarted members' advance is discarded)."""
+        P, s = self.params, self.sample
+        u = np.ascontiguousarray(command, dtype=np.float64)
+        if u.shape != s.command.shape:
+            raise ValueError(f"`command` must have shape {s.command.shape} (got {u.shape})")
+        out = self._kernels.advance_state(
+            P, self.p, self.v, self.p_l, u, s.leader_velocity, self.progress, self.force
+        )
+        self.p, self.v, self.p_l, self.progress = out.p, out.v, out.p_l, out.sigma
+        if out.force.shape[0] > 0:
+            self.force = out.force
+        self.offsets = s.offset_leader
+        self.k = self.k + 1
+        if restart is not None and len(restart) > 0:
+            self._restart_rows(np.asarray(restart, dtype=np.int64), scenarios)
+        self._resample()
+
+    def restart(self, members: Index, scenarios: Sequence[Scenario] | None = None) -> None:
+        """See :meth:`Episodes.restart`."""
+        self._restart_rows(np.asarray(members, dtype=np.int64), scenarios)
+        self._resample()
+
+    def _restart_rows(self, members: Index, scenarios: Sequence[Scenario] | None) -> None:
+        """Members ``members`` back to sample 0 (on ``scenarios``), the others untouched."""
+        if scenarios is not None:
+            if len(scenarios) != len(members):
+                raise ValueError(
+                    f"one scenario per restarted member: {len(members)} members, "
+                    f"{len(scenarios)} scenarios"
+                )
+            _count(self.scenarios, scenarios)
+            new = list(self.scenarios)
+            for b, sc in zip(members.tolist(), scenarios, strict=True):
+                new[b] = sc
+                self._rows[b] = ObstacleParams.from_lists([sc.obstacles])
+            self._build(tuple(new))
+        P = self.params
+        p0, v0, pl0 = initial_state(P)
+        self.p[members], self.v[members], self.p_l[members] = p0[members], v0[members], pl0[members]
+        self.offsets = self.offsets.copy()
+        self.offsets[members] = P.v_shape[members]
+        self.progress = self.progress.copy()
+        self.progress[members] = 0.0
+        self.k[members] = 0
+        trim = self._kernels.trim(P, self.v)
+        if trim.shape != self.force.shape:  # the batch gained or lost its thrust-limited UAVs
+            self.force = trim
+        elif trim.shape[0] > 0:
+            self.force = self.force.copy()
+            self.force[members] = trim[members]
+
+
+class SteppedEpisodes:
+    """The members through the engine's :class:`~uavform.engine.stepper.Stepper`: any
+    controller, vehicle, world, option and disturbance; every member restarts together."""
+
+    per_member = False
+
+    def __init__(self, scenarios: Sequence[Scenario], parts: Parts, backend: Backend) -> None:
+        self._parts, self._backend = parts, backend
+        self._make(tuple(scenarios))
+
+    def _make(self, scenarios: tuple[Scenario, ...]) -> None:
+        """A new stepper over ``scenarios``, at sample 0."""
+        controller, vehicle, world = self._parts
+        self.stepper = make_stepper(
+            scenarios, controller=controller, vehicle=vehicle, world=world,
+            backend=self._backend, record=False, measure=False,
+        )  # fmt: skip
+        self.scenarios, self.params = scenarios, self.stepper.params
+        model = self.stepper.model
+        if world is not None:
+            self.world = world
+        elif isinstance(model, ReferenceModel):
+            self.world = model.world
+        else:
+            self.world = builtin_world(self.params)
+        self._peek()
+
+    def _peek(self) -> None:
+        """Read the stepper's sample ``k``."""
+        m = self.stepper.peek()
+        self.sample, self.active = m.sample, m.active
+        st = self.stepper
+        self.k = np.full(self.params.batch, st.k, dtype=np.int64)
+        self.p, self.v, self.p_l = st.p, st.v, st.p_l
+
+    def frame(self) -> Frame:
+        """See :meth:`Episodes.frame`."""
+        return _frame(self.params, self.sample)
+
+    def step(
+        self,
+        command: Array,
+        restart: Index | None = None,
+        scenarios: Sequence[Scenario] | None = None,
+    ) -> None:
+        """See :meth:`Episodes.step` (``restart``, when given, must name every member)."""
+        if restart is not None and len(restart) > 0:
+            self.restart(restart, scenarios)
+            return
+        if self.stepper.k >= self.params.steps:
+            raise RuntimeError(f"the episodes ended at sample {self.params.steps}")
+        self.stepper.step(np.asarray(command, dtype=np.float64))
+        self._peek()
+
+    def restart(self, members: Index, scenarios: Sequence[Scenario] | None = None) -> None:
+        """See :meth:`Episodes.restart` (``members`` must be every member)."""
+        if sorted(np.asarray(members).tolist()) != list(range(self.params.batch)):
+            raise ValueError(
+                "these episodes restart together: a controller, vehicle or world of your own, "
+                "a [controller] option, [disturbances] or the multirotor run on the stepped "
+                "engine, which keeps one clock for the batch"
+            )
+        if scenarios is not None:
+            order = np.argsort(np.asarray(members))
+            new = tuple(scenarios[i] for i in order)
+            _count(self.scenarios, new)
+            self._make(new)
+            return
+        self.stepper.reset()
+        self._peek()

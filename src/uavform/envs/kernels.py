@@ -1,0 +1,135 @@
+"""The observation and the pair terms of the learning environments, compiled.
+
+Contract: :func:`features` fills one feature row per UAV (the table of
+:mod:`uavform.envs.observation`) and, per member, the sum of the close pairs' overlap
+``Σ_{i<m} max(0, 1 − d_im / d_col)`` that the separation term reads, in one pass over every
+member and UAV (batch first, SI units in, dimensionless out). The obstacles' signed distances
+and normals come in from :meth:`uavform.World.surface`, so any world works. Nothing compiles at
+import; the kernel compiles on first use and is cached on disk.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["features"]
+
+Array = NDArray[np.float64]
+
+
+@numba.njit(cache=True, inline="always")
+def _clip(x: float) -> float:
+    return min(1.0, max(-1.0, x))
+
+
+@numba.njit(cache=True)
+def _nearest(d: Array, count: int, picked: NDArray[np.int64]) -> int:
+    """The indices of the ``count`` smallest finite entries of ``d``, nearest first (the
+    lower index on a tie), into ``picked``; returns how many there are."""
+    n = 0
+    for c in range(count):
+        best, at = np.inf, -1
+        for j in range(d.shape[0]):
+            taken = False
+            for q in range(n):
+                if picked[q] == j:
+                    taken = True
+            if not taken and d[j] < best:
+                best, at = d[j], j
+        if at < 0:
+            break
+        picked[c] = at
+        n += 1
+    return n
+
+
+@numba.njit(cache=True)
+def features(
+    state: tuple[Array, Array, Array, Array, Array],
+    frame: Array,
+    surface: tuple[Array, Array],
+    masks: tuple[NDArray[np.bool_], NDArray[np.bool_]],
+    scales: tuple[Array, Array, float],
+    counts: tuple[int, int],
+    out: NDArray[np.float32],
+    overlap: Array,
+) -> None:
+    """Fill ``out`` ``(B, N, F)`` with every UAV's features and ``overlap`` ``(B,)``.
+
+    ``state``: ``p`` m, ``v`` m/s ``(B, N, 3)``, ``p_l`` m ``(B, 3)``, the world-frame offsets
+    ``o`` m and the slots' desired velocities m/s ``(B, N, 3)``; ``frame`` ``(B, 3, 3)``: rows
+    ``d_f``, ``d_r``, ``d_u``; ``surface``: the obstacles' signed distances m ``(B, N, M)``
+    (``+inf`` for padding) and unit normals ``(B, N, M, 3)``; ``masks``: the UAVs that fly
+    ``(B, N)`` and the mode χ ``(B,)``; ``scales``: ``v_max`` m/s ``(B,)``, ``d_col`` m
+    ``(B,)`` and ``reach`` m; ``counts``: the obstacles and neighbours each UAV sees.
+    """
+    p, v, p_l, offset, slot = state
+    dist, normal = surface
+    active, mode = masks
+    v_max, d_col, reach = scales
+    n_obs, n_nb = counts
+    B, N = p.shape[0], p.shape[1]
+    picked = np.empty(max(n_obs, n_nb, 1), dtype=np.int64)
+    gaps = np.empty(N)
+    for b in range(B):
+        R = frame[b]
+        total = 0.0
+        for i in range(N):
+            row = out[b, i]
+            if not active[b, i]:
+                row[:] = 0.0
+                continue
+            for c in range(3):
+                e = 0.0
+                w = 0.0
+                for a in range(3):
+                    e += R[c, a] * (p[b, i, a] - p_l[b, a] - offset[b, i, a])
+                    w += R[c, a] * (v[b, i, a] - slot[b, i, a])
+                row[c] = _clip(e / reach)
+                row[3 + c] = _clip(w / v_max[b])
+            col = 6
+            got = _nearest(dist[b, i], n_obs, picked)
+            for q in range(n_obs):
+                if q < got:
+                    j = picked[q]
+                    row[col] = _clip(dist[b, i, j] / reach)
+                    for c in range(3):
+                        s = 0.0
+                        for a in range(3):
+                            s += R[c, a] * normal[b, i, j, a]
+                        row[col + 1 + c] = _clip(s)
+                else:
+                    row[col] = 1.0
+                    row[col + 1 : col + 4] = 0.0
+                col += 4
+            for m in range(N):
+                if m == i or not active[b, m]:
+                    gaps[m] = np.inf
+                    continue
+                d2 = 0.0
+                for a in range(3):
+                    x = p[b, m, a] - p[b, i, a]
+                    d2 += x * x
+                gaps[m] = math.sqrt(d2)
+                if m > i:
+                    total += max(0.0, 1.0 - gaps[m] / d_col[b])
+            got = _nearest(gaps, n_nb, picked)
+            for q in range(n_nb):
+                if q < got:
+                    m = picked[q]
+                    for c in range(3):
+                        s = 0.0
+                        for a in range(3):
+                            s += R[c, a] * (p[b, m, a] - p[b, i, a])
+                        row[col + c] = _clip(s / reach)
+                    row[col + 3] = _clip(gaps[m] / reach)
+                else:
+                    row[col : col + 3] = 0.0
+                    row[col + 3] = 1.0
+                col += 4
+            row[col] = 1.0 if mode[b] else 0.0
+        overlap[b] = total

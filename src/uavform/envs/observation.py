@@ -1,0 +1,93 @@
+"""What each UAV observes in the learning environments: features in the leader frame.
+
+Contract: :func:`observe` turns the batched episodes' current sample into one feature vector
+per UAV, ``(B, N, F)`` float32, every entry in ``[-1, 1]`` (docs/learning.md, "Observation").
+In the leader frame ``(d_f, d_r, d_u)`` of the sample (forward, left, up), for UAV ``i``:
+
+======================  ====  =========================================================
+feature                 size  value
+======================  ====  =========================================================
+slot error              3     ``(p_i − p_l − o_i) / reach``
+velocity error          3     ``(v_i − v_i^d) / v_max`` (``v_i^d`` the slot's velocity)
+each nearest obstacle   4     signed distance ``/ reach``, outward unit normal (3)
+each nearest neighbour  4     relative position ``(p_m − p_i) / reach`` (3), distance
+                              ``/ reach``
+restricted space        1     χ (1: single file, 0: V-shape)
+======================  ====  =========================================================
+
+Every entry is clipped to ``[-1, 1]``. Obstacles and neighbours are sorted nearest first (the
+lower index on a tie); a missing one (fewer in the world, padding) reads distance 1 and zeros.
+A UAV that does not fly (a padding slot, a failed UAV) reads all zeros. The rows are filled by
+the compiled :func:`uavform.envs.kernels.features`, which also sums the close pairs' overlap
+for the reward's separation term.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavform.envs import kernels
+from uavform.envs.episodes import Episodes
+
+__all__ = ["Features", "observe"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Features:
+    """What a UAV sees: its ``obstacles`` nearest obstacles and ``neighbours`` nearest
+    UAVs, distances scaled by ``reach`` m (and clipped there)."""
+
+    obstacles: int = 2
+    neighbours: int = 2
+    reach: float = 50.0
+
+    def __post_init__(self) -> None:
+        if self.obstacles < 0 or self.neighbours < 0:
+            raise ValueError(
+                f"`obstacles` and `neighbours` must be >= 0 (got {self.obstacles}, "
+                f"{self.neighbours})"
+            )
+        if not np.isfinite(self.reach) or self.reach <= 0:
+            raise ValueError(f"`reach` must be a positive number of metres (got {self.reach})")
+
+    @property
+    def size(self) -> int:
+        """``F``, the features per UAV."""
+        return 6 + 4 * self.obstacles + 4 * self.neighbours + 1
+
+
+def _f64(a: Array) -> Array:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def observe(ep: Episodes, feats: Features) -> tuple[NDArray[np.float32], Array]:
+    """Every UAV's features at the episodes' current sample, ``(B, N, F)`` float32 in
+    ``[-1, 1]`` (see the module docstring), and each member's close-pair overlap
+    ``Σ_{i<m} max(0, 1 − d_im / d_col)`` over the UAVs that fly, ``(B,)``."""
+    s, P = ep.sample, ep.params
+    B, N = ep.p.shape[:2]
+    frame = ep.frame()
+    rows = np.stack(frame, axis=1)  # (B, 3, 3): rows d_f, d_r, d_u
+    lead = s.leader_velocity[:, None, :]
+    slot = np.broadcast_to(lead, (B, N, 3)) if s.slot_velocity is None else s.slot_velocity
+    world = ep.world
+    if feats.obstacles > 0 and world.slots > 0:
+        dist, normal = world.surface(ep.p, ep.k * P.dt, frame[0])
+        dist = np.where(world.mask[:, None, :], dist, np.inf)
+    else:
+        dist, normal = np.zeros((B, N, 0)), np.zeros((B, N, 0, 3))
+    out = np.empty((B, N, feats.size), dtype=np.float32)
+    overlap = np.empty(B)
+    state = (_f64(ep.p), _f64(ep.v), _f64(ep.p_l), _f64(s.offset), _f64(slot))
+    kernels.features(
+        state, _f64(rows), (_f64(dist), _f64(normal)),
+        (np.ascontiguousarray(ep.active), np.ascontiguousarray(s.mode)),
+        (_f64(P.v_max), _f64(P.d_col), float(feats.reach)),
+        (feats.obstacles, feats.neighbours), out, overlap,
+    )  # fmt: skip
+    return out, overlap
