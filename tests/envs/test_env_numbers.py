@@ -166,23 +166,24 @@ def test_direct_actions_are_the_commanded_acceleration() -> None:
     np.testing.assert_allclose(env.episodes.v[0] - v0, want, atol=1e-12)
 
 
-def _features_by_hand(state, frame, dist, normal, active, mode, scales, counts):
-    """The feature table and the pair overlap, UAV by UAV, from their definitions."""
-    p, v, p_l, offset, slot = state
-    v_max, d_col, reach = scales
+def _features_by_hand(state, frame, surface, active, mode, scales, counts):
+    """The feature table and the reward's sums, UAV by UAV, from their definitions."""
+    p, v, p_l, offset, slot, command = state
+    dist, normal, clearance = surface
+    v_max, d_col, reach, margin, accel = scales
     n_obs, n_nb = counts
     B, N = p.shape[:2]
     rows = np.zeros((B, N, 6 + 4 * n_obs + 4 * n_nb + 1))
-    overlap = np.zeros(B)
+    sums = np.zeros((B, 9))
     for b in range(B):
         R = frame[b]
-        for i in range(N):
-            for m in range(i + 1, N):
-                if active[b, i] and active[b, m]:
-                    d = np.linalg.norm(p[b, m] - p[b, i])
-                    overlap[b] += max(0.0, 1 - d / d_col[b])
-            if not active[b, i]:
-                continue
+        fly = np.flatnonzero(active[b])
+        for i in fly:
+            for m in fly[fly > i]:
+                sums[b, 0] += max(0.0, 1 - np.linalg.norm(p[b, m] - p[b, i]) / d_col[b])
+            sums[b, 1] += min(np.linalg.norm(p[b, i] - p_l[b] - offset[b, i]) / reach, 1.0)
+            sums[b, 2] += min(max(0.0, 1 - clearance[b, i] / margin), 2.0)
+            sums[b, 3] += np.linalg.norm(command[b, i]) / accel
             row = [*(R @ (p[b, i] - p_l[b] - offset[b, i]) / reach),
                    *(R @ (v[b, i] - slot[b, i]) / v_max[b])]  # fmt: skip
             order = sorted((d, j) for j, d in enumerate(dist[b, i]) if np.isfinite(d))
@@ -192,8 +193,7 @@ def _features_by_hand(state, frame, dist, normal, active, mode, scales, counts):
                     row += [d / reach, *(R @ normal[b, i, j])]
                 else:
                     row += [1.0, 0.0, 0.0, 0.0]
-            near = sorted((np.linalg.norm(p[b, m] - p[b, i]), m) for m in range(N)
-                          if m != i and active[b, m])  # fmt: skip
+            near = sorted((np.linalg.norm(p[b, m] - p[b, i]), m) for m in fly if m != i)
             for q in range(n_nb):
                 if q < len(near):
                     d, m = near[q]
@@ -202,34 +202,38 @@ def _features_by_hand(state, frame, dist, normal, active, mode, scales, counts):
                     row += [0.0, 0.0, 0.0, 1.0]
             row.append(float(mode[b]))
             rows[b, i] = np.clip(row, -1, 1)
-    return rows, overlap
+        sums[b, 4:7] = p[b, fly].sum(axis=0) / max(len(fly), 1)
+        sums[b, 7] = len(fly)
+        sums[b, 8] = float(bool(np.any(clearance[b, fly] <= 0)))
+    return rows, sums
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_the_feature_kernel_is_its_table_and_the_overlap_its_sum(seed: int) -> None:
+def test_the_feature_kernel_is_its_table_and_the_sums_theirs(seed: int) -> None:
     from uavform.envs import kernels
 
     rng = np.random.default_rng(seed)
     B, N, M = int(rng.integers(1, 4)), int(rng.integers(1, 7)), int(rng.integers(0, 5))
     n_obs, n_nb = int(rng.integers(0, 4)), int(rng.integers(0, 4))
-    state = tuple(rng.uniform(-30, 30, size=(B, N, 3)) for _ in range(5))
-    state = (state[0], state[1], rng.uniform(-30, 30, size=(B, 3)), state[3], state[4])
+    p, v, offset, slot, command = (rng.uniform(-30, 30, size=(B, N, 3)) for _ in range(5))
+    state = (p, v, rng.uniform(-30, 30, size=(B, 3)), offset, slot, command)
     q, _ = np.linalg.qr(rng.normal(size=(B, 3, 3)))  # orthonormal frames
     dist = rng.uniform(-10, 80, size=(B, N, M))
     dist[rng.uniform(size=dist.shape) < 0.3] = np.inf  # padding slots
     normal = rng.normal(size=(B, N, M, 3))
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    clearance = rng.uniform(-2, 12, size=(B, N))
     active = rng.uniform(size=(B, N)) > 0.25
     mode = rng.uniform(size=B) > 0.5
-    scales = (rng.uniform(20, 40, size=B), rng.uniform(4, 30, size=B), 50.0)
+    scales = (rng.uniform(20, 40, size=B), rng.uniform(4, 30, size=B), 50.0, 5.0, 7.0)
     out = np.empty((B, N, 6 + 4 * n_obs + 4 * n_nb + 1), dtype=np.float32)
-    overlap = np.empty(B)
-    kernels.features(state, np.ascontiguousarray(q), (dist, normal), (active, mode), scales,
-                     (n_obs, n_nb), out, overlap)  # fmt: skip
-    want, want_overlap = _features_by_hand(state, q, dist, normal, active, mode, scales,
-                                           (n_obs, n_nb))  # fmt: skip
+    sums = np.empty((B, len(kernels.SUMS)))
+    surface = (dist, normal, clearance)
+    kernels.features(state, np.ascontiguousarray(q), surface, (active, mode), scales,
+                     (n_obs, n_nb), out, sums)  # fmt: skip
+    want, want_sums = _features_by_hand(state, q, surface, active, mode, scales, (n_obs, n_nb))
     np.testing.assert_allclose(out, want.astype(np.float32), rtol=1e-6, atol=1e-6)
-    np.testing.assert_allclose(overlap, want_overlap, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(sums, want_sums, rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize(

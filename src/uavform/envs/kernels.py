@@ -1,11 +1,13 @@
 """The observation and the pair terms of the learning environments, compiled.
 
 Contract: :func:`features` fills one feature row per UAV (the table of
-:mod:`uavform.envs.observation`) and, per member, the sum of the close pairs' overlap
-``Σ_{i<m} max(0, 1 − d_im / d_col)`` that the separation term reads, in one pass over every
-member and UAV (batch first, SI units in, dimensionless out). The obstacles' signed distances
-and normals come in from :meth:`uavform.World.surface`, so any world works. Nothing compiles at
-import; the kernel compiles on first use and is cached on disk.
+:mod:`uavform.envs.observation`) and, per member, the sums the reward's terms are made of
+(:data:`SUMS`: the close pairs' overlap ``Σ_{i<m} max(0, 1 − d_im / d_col)``, the tracking,
+clearance and effort sums of :mod:`uavform.envs.reward`, the formation centre and whether a
+UAV touches an obstacle), in one pass over every member and UAV (batch first, SI units in).
+The obstacles' signed distances and normals come in from :meth:`uavform.World.surface`, so any
+world works. Nothing compiles at import; the kernel compiles on first use and is cached on
+disk.
 """
 
 from __future__ import annotations
@@ -16,9 +18,13 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["features"]
+__all__ = ["SUMS", "features"]
 
 Array = NDArray[np.float64]
+
+#: The columns of the per-member sums, over the UAVs that fly.
+SUMS = ("overlap", "tracking", "clearance", "effort", "centre_x", "centre_y", "centre_z",
+        "count", "contact")  # fmt: skip
 
 
 @numba.njit(cache=True, inline="always")
@@ -49,28 +55,30 @@ def _nearest(d: Array, count: int, picked: NDArray[np.int64]) -> int:
 
 @numba.njit(cache=True)
 def features(
-    state: tuple[Array, Array, Array, Array, Array],
+    state: tuple[Array, Array, Array, Array, Array, Array],
     frame: Array,
-    surface: tuple[Array, Array],
+    surface: tuple[Array, Array, Array],
     masks: tuple[NDArray[np.bool_], NDArray[np.bool_]],
-    scales: tuple[Array, Array, float],
+    scales: tuple[Array, Array, float, float, float],
     counts: tuple[int, int],
     out: NDArray[np.float32],
-    overlap: Array,
+    sums: Array,
 ) -> None:
-    """Fill ``out`` ``(B, N, F)`` with every UAV's features and ``overlap`` ``(B,)``.
+    """Fill ``out`` ``(B, N, F)`` with every UAV's features and ``sums`` ``(B, len(SUMS))``.
 
     ``state``: ``p`` m, ``v`` m/s ``(B, N, 3)``, ``p_l`` m ``(B, 3)``, the world-frame offsets
-    ``o`` m and the slots' desired velocities m/s ``(B, N, 3)``; ``frame`` ``(B, 3, 3)``: rows
-    ``d_f``, ``d_r``, ``d_u``; ``surface``: the obstacles' signed distances m ``(B, N, M)``
-    (``+inf`` for padding) and unit normals ``(B, N, M, 3)``; ``masks``: the UAVs that fly
-    ``(B, N)`` and the mode χ ``(B,)``; ``scales``: ``v_max`` m/s ``(B,)``, ``d_col`` m
-    ``(B,)`` and ``reach`` m; ``counts``: the obstacles and neighbours each UAV sees.
+    ``o`` m, the slots' desired velocities m/s and the command flown m/s² ``(B, N, 3)``;
+    ``frame`` ``(B, 3, 3)``: rows ``d_f``, ``d_r``, ``d_u``; ``surface``: the obstacles'
+    signed distances m ``(B, N, M)`` (``+inf`` for padding), unit normals ``(B, N, M, 3)``
+    and each UAV's clearance m ``(B, N)``; ``masks``: the UAVs that fly ``(B, N)`` and the
+    mode χ ``(B,)``; ``scales``: ``v_max`` m/s ``(B,)``, ``d_col`` m ``(B,)``, ``reach`` m,
+    the clearance margin m and the action scale m/s²; ``counts``: the obstacles and
+    neighbours each UAV sees.
     """
-    p, v, p_l, offset, slot = state
-    dist, normal = surface
+    p, v, p_l, offset, slot, command = state
+    dist, normal, clearance = surface
     active, mode = masks
-    v_max, d_col, reach = scales
+    v_max, d_col, reach, margin, accel = scales
     n_obs, n_nb = counts
     B, N = p.shape[0], p.shape[1]
     picked = np.empty(max(n_obs, n_nb, 1), dtype=np.int64)
@@ -78,11 +86,28 @@ def features(
     for b in range(B):
         R = frame[b]
         total = 0.0
+        track = near = effort = 0.0
+        cx = cy = cz = 0.0
+        count = 0
+        touch = False
         for i in range(N):
             row = out[b, i]
             if not active[b, i]:
                 row[:] = 0.0
                 continue
+            err2 = u2 = 0.0
+            for a in range(3):
+                x = p[b, i, a] - (p_l[b, a] + offset[b, i, a])
+                err2 += x * x
+                u2 += command[b, i, a] * command[b, i, a]
+            track += min(math.sqrt(err2) / reach, 1.0)
+            near += min(max(0.0, 1.0 - clearance[b, i] / margin), 2.0)
+            effort += math.sqrt(u2) / accel
+            cx += p[b, i, 0]
+            cy += p[b, i, 1]
+            cz += p[b, i, 2]
+            count += 1
+            touch = touch or clearance[b, i] <= 0.0
             for c in range(3):
                 e = 0.0
                 w = 0.0
@@ -132,4 +157,7 @@ def features(
                     row[col + 3] = 1.0
                 col += 4
             row[col] = 1.0 if mode[b] else 0.0
-        overlap[b] = total
+        k = max(count, 1)
+        sums[b, 0], sums[b, 1], sums[b, 2], sums[b, 3] = total, track, near, effort
+        sums[b, 4], sums[b, 5], sums[b, 6] = cx / k, cy / k, cz / k
+        sums[b, 7], sums[b, 8] = count, 1.0 if touch else 0.0

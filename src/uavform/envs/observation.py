@@ -65,10 +65,14 @@ def _f64(a: Array) -> Array:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-def observe(ep: Episodes, feats: Features) -> tuple[NDArray[np.float32], Array]:
+def observe(
+    ep: Episodes, feats: Features, command: Array, scales: tuple[float, float]
+) -> tuple[NDArray[np.float32], Array]:
     """Every UAV's features at the episodes' current sample, ``(B, N, F)`` float32 in
-    ``[-1, 1]`` (see the module docstring), and each member's close-pair overlap
-    ``Σ_{i<m} max(0, 1 − d_im / d_col)`` over the UAVs that fly, ``(B,)``."""
+    ``[-1, 1]`` (see the module docstring), and each member's sums for the reward
+    ``(B, len(SUMS))`` (:data:`uavform.envs.kernels.SUMS`) with ``command`` m/s² ``(B, N, 3)``
+    the command flown into the sample and ``scales`` the clearance margin m and the action
+    scale m/s²."""
     s, P = ep.sample, ep.params
     B, N = ep.p.shape[:2]
     frame = ep.frame()
@@ -82,12 +86,12 @@ def observe(ep: Episodes, feats: Features) -> tuple[NDArray[np.float32], Array]:
     else:
         dist, normal = np.zeros((B, N, 0)), np.zeros((B, N, 0, 3))
     out = np.empty((B, N, feats.size), dtype=np.float32)
-    overlap = np.empty(B)
-    state = (_f64(ep.p), _f64(ep.v), _f64(ep.p_l), _f64(s.offset), _f64(slot))
+    sums = np.empty((B, len(kernels.SUMS)))
+    state = (_f64(ep.p), _f64(ep.v), _f64(ep.p_l), _f64(s.offset), _f64(slot), _f64(command))
     kernels.features(
-        state, _f64(rows), (_f64(dist), _f64(normal)),
+        state, _f64(rows), (_f64(dist), _f64(normal), _f64(s.clearance)),
         (np.ascontiguousarray(ep.active), np.ascontiguousarray(s.mode)),
-        (_f64(P.v_max), _f64(P.d_col), float(feats.reach)),
-        (feats.obstacles, feats.neighbours), out, overlap,
+        (_f64(P.v_max), _f64(P.d_col), float(feats.reach), *scales),
+        (feats.obstacles, feats.neighbours), out, sums,
     )  # fmt: skip
-    return out, overlap
+    return out, sums

@@ -26,9 +26,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
-from uavform.engine.sample import Sample
 
-__all__ = ["TERMS", "Outcome", "Weights", "centre", "failed", "reward_terms"]
+__all__ = ["TERMS", "Outcome", "Weights", "failed", "reward_terms"]
 
 Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
@@ -77,59 +76,32 @@ class Weights:
         return out
 
 
-def centre(p: Array, active: Mask) -> Array:
-    """The centre of the UAVs that fly, m ``(B, 3)`` (0 where none does)."""
-    count = np.maximum(active.sum(axis=1), 1)[:, None]
-    out: Array = np.where(active[..., None], p, 0.0).sum(axis=1) / count
+def failed(contact: Mask, separation: Array, floor: Array) -> Mask:
+    """Which members end their episode: ``contact`` ``(B,)`` (a flying UAV's clearance ≤ 0),
+    or a minimum ``separation`` m ``(B,)`` (``NaN``: fewer than two UAVs) below ``floor`` m
+    ``(B,)``."""
+    out: Mask = contact | (np.where(np.isnan(separation), np.inf, separation) < floor)
     return out
-
-
-def failed(s: Sample, active: Mask, floor: Array) -> tuple[Mask, Mask]:
-    """Which members end their episode at sample ``s``: ``contact`` (a flying UAV's clearance
-    ≤ 0) and ``collapse`` (minimum separation below ``floor`` m ``(B,)``), each ``(B,)``."""
-    contact = np.any(active & (s.clearance <= 0.0), axis=1)
-    with np.errstate(invalid="ignore"):
-        collapse = np.nan_to_num(s.min_separation, nan=np.inf) < floor
-    return contact, collapse
 
 
 def reward_terms(
-    P: BatchParams,
-    state: tuple[Array, Array, Array, Mask],
-    s: Sample,
-    before: tuple[Array, Array],
-    scales: tuple[float, float, float],
-    ended: Mask,
-    overlap: Array,
+    P: BatchParams, sums: Array, before: tuple[Array, Array], ended: Mask
 ) -> dict[str, Array]:
-    """The reward terms ``(B,)`` of the step that reached sample ``s`` (see the module
-    docstring). ``state``: ``(p m (B, N, 3), p_l m (B, 3), command m/s² (B, N, 3), active
-    (B, N))`` — the positions reached and the command that was flown; ``before``: the
-    formation centre m ``(B, 3)`` and the course tangent ``(B, 3)`` at the step's start;
-    ``scales``: ``(reach m, clearance margin m, action scale m/s²)``; ``ended``: the members
-    that failed here; ``overlap``: the close pairs' overlap reached
-    (:func:`uavform.envs.observation.observe`)."""
-    p, p_l, command, active = state
-    reach, margin, accel = scales
-    n = np.maximum(active.sum(axis=1), 1)
-    slot_error = np.linalg.norm(p - (p_l[:, None, :] + s.offset), axis=-1)
+    """The reward terms ``(B,)`` of a step (see the module docstring) from the sums of the
+    sample it reached, ``(B, len(SUMS))`` (:func:`uavform.envs.observation.observe`);
+    ``before``: the formation centre m ``(B, 3)`` and the course tangent ``(B, 3)`` at the
+    step's start; ``ended``: the members that failed here."""
+    n = np.maximum(sums[:, 7], 1.0)
     c0, tangent = before
-    moved = np.einsum("bi,bi->b", centre(p, active) - c0, tangent)
-    progress = moved / (P.v_ref * P.dt)
+    moved = ((sums[:, 4:7] - c0) * tangent).sum(axis=1)
     return {
-        "progress": progress,
-        "tracking": -_mean(np.minimum(slot_error / reach, 1.0), active, n),
-        "separation": -overlap / n,
-        "clearance": -_mean(np.clip(1.0 - s.clearance / margin, 0.0, 2.0), active, n),
-        "effort": -_mean(np.linalg.norm(command, axis=-1) / accel, active, n),
+        "progress": moved / (P.v_ref * P.dt),
+        "tracking": -sums[:, 1] / n,
+        "separation": -sums[:, 0] / n,
+        "clearance": -sums[:, 2] / n,
+        "effort": -sums[:, 3] / n,
         "failure": -ended.astype(np.float64),
     }
-
-
-def _mean(x: Array, active: Mask, n: NDArray[np.int64]) -> Array:
-    """``(1/n) Σ_i x_i`` over the flying UAVs, ``(B,)``."""
-    out: Array = np.where(active, x, 0.0).sum(axis=1) / n
-    return out
 
 
 @dataclass
@@ -144,26 +116,28 @@ class Outcome:
     min_separation: Array
 
     @classmethod
-    def start(cls, s: Sample, active: Mask) -> Outcome:
-        """At sample 0 of ``s``."""
-        B = active.shape[0]
+    def start(cls, contact: Mask, separation: Array) -> Outcome:
+        """At sample 0, where ``contact`` and the minimum ``separation`` m are these
+        ``(B,)``."""
+        B = contact.shape[0]
         out = cls(np.zeros(B), np.zeros(B, dtype=np.int64), np.zeros(B, dtype=bool),
                   np.full(B, np.inf))  # fmt: skip
-        out.see(np.arange(B), s, active)
+        out.see(np.arange(B), contact, separation)
         return out
 
-    def see(self, rows: NDArray[np.int64], s: Sample, active: Mask) -> None:
-        """Fold sample ``s`` into members ``rows``."""
-        touch = np.any(active & (s.clearance <= 0.0), axis=1)
-        sep = np.nan_to_num(s.min_separation, nan=np.inf)
-        self.contact[rows] |= touch[rows]
+    def see(self, rows: NDArray[np.int64], contact: Mask, separation: Array) -> None:
+        """Fold a sample's ``contact`` and minimum ``separation`` ``(B,)`` into members
+        ``rows``."""
+        sep = np.where(np.isnan(separation), np.inf, separation)
+        self.contact[rows] |= contact[rows]
         self.min_separation[rows] = np.minimum(self.min_separation[rows], sep[rows])
 
-    def reset(self, rows: NDArray[np.int64], s: Sample, active: Mask) -> None:
-        """Members ``rows`` start a new episode at sample ``s``."""
+    def reset(self, rows: NDArray[np.int64], contact: Mask, separation: Array) -> None:
+        """Members ``rows`` start a new episode at a sample of these ``contact`` and
+        ``separation``."""
         self.ret[rows], self.length[rows] = 0.0, 0
         self.contact[rows], self.min_separation[rows] = False, np.inf
-        self.see(rows, s, active)
+        self.see(rows, contact, separation)
 
     def success(self, d_col: Array, terminated: Mask) -> Mask:
         """Reached the end without contact, with every separation above ``d_col`` m

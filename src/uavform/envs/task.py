@@ -23,7 +23,7 @@ from uavform.config.scenario import Scenario
 from uavform.envs.config import EnvConfig
 from uavform.envs.episodes import Episodes, episodes_for
 from uavform.envs.observation import observe
-from uavform.envs.reward import TERMS, Outcome, centre, failed, reward_terms
+from uavform.envs.reward import TERMS, Outcome, failed, reward_terms
 
 __all__ = ["FormationTask", "Step"]
 
@@ -84,16 +84,21 @@ class FormationTask:
         else:
             everyone = np.arange(self.num, dtype=np.int64)
             ep.restart(everyone, None if self.config.draws is None else scenarios)
-        self.outcome = Outcome.start(ep.sample, ep.active)
-        self._mark()
-        obs = observe(ep, self.config.features)[0]
+        obs, sums = observe(ep, self.config.features, np.zeros_like(ep.p), self._scales)
+        self.outcome = Outcome.start(sums[:, 8] > 0, ep.sample.min_separation)
+        self._mark(sums)
         return obs, self._infos(np.zeros(self.num, dtype=bool))
 
-    def _mark(self) -> None:
-        """Keep the formation centre and the course tangent where each step starts."""
-        ep = self._ep
-        self._centre = centre(ep.p, ep.active)
-        self._tangent = ep.frame()[0]
+    @property
+    def _scales(self) -> tuple[float, float]:
+        """The clearance margin m and the action scale m/s²."""
+        return self.config.clearance_margin, self.config.action_scale
+
+    def _mark(self, sums: Array) -> None:
+        """Keep the formation centre (from the sample's ``sums``) and the course tangent
+        where the next step starts."""
+        self._centre = sums[:, 4:7].copy()
+        self._tangent = self._ep.frame()[0]
 
     def command(self, action: NDArray[Any]) -> Array:
         """The command m/s² ``(B, N, 3)`` of ``action`` ``(B, N, 3)`` (clipped to
@@ -122,26 +127,25 @@ class FormationTask:
             new = [self._scenario(int(b)) for b in rows]
         ep.step(u, rows, new)
         s, P = ep.sample, ep.params
-        contact, collapse = failed(s, ep.active, self._floor())
-        terminated = contact | collapse
+        obs, sums = observe(ep, cfg.features, u, self._scales)
+        contact = sums[:, 8] > 0
+        terminated = failed(contact, s.min_separation, self._floor())
+        collapse = terminated & ~contact
         truncated = (ep.k >= P.steps_each) & ~terminated
-        scales = (cfg.features.reach, cfg.clearance_margin, cfg.action_scale)
-        obs, overlap = observe(ep, cfg.features)
-        terms = reward_terms(P, (ep.p, ep.p_l, u, ep.active), s, (self._centre, self._tangent),
-                             scales, terminated, overlap)  # fmt: skip
+        terms = reward_terms(P, sums, (self._centre, self._tangent), terminated)
         reward = cfg.weights.total(terms)
         stepped = np.setdiff1d(np.arange(self.num), rows)
         out = self.outcome
-        out.see(stepped, s, ep.active)
+        out.see(stepped, contact, s.min_separation)
         out.ret[stepped] += reward[stepped]
         out.length[stepped] += 1
         if rows.size:
-            out.reset(rows, s, ep.active)
+            out.reset(rows, contact, s.min_separation)
             reward[rows] = 0.0
             terminated[rows] = truncated[rows] = False
             for name in TERMS:
                 terms[name][rows] = 0.0
-        self._mark()
+        self._mark(sums)
         infos = self._infos(terminated | truncated, terms, terminated, (contact, collapse))
         return obs, reward, terminated, truncated, infos
 
