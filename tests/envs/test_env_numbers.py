@@ -166,21 +166,23 @@ def test_direct_actions_are_the_commanded_acceleration() -> None:
     np.testing.assert_allclose(env.episodes.v[0] - v0, want, atol=1e-12)
 
 
-def _features_by_hand(state, frame, surface, active, mode, scales, counts):
+def _features_by_hand(state, frame, surface, masks, scales, counts):
     """The feature table and the reward's sums, UAV by UAV, from their definitions."""
     p, v, p_l, offset, slot, command = state
     dist, normal, clearance = surface
+    active, present, mode = masks
     v_max, d_col, reach, margin, accel = scales
     n_obs, n_nb = counts
     B, N = p.shape[:2]
     rows = np.zeros((B, N, 6 + 4 * n_obs + 4 * n_nb + 1))
-    sums = np.zeros((B, 9))
+    sums = np.zeros((B, 6))
     for b in range(B):
         R = frame[b]
-        fly = np.flatnonzero(active[b])
-        for i in fly:
-            for m in fly[fly > i]:
+        fly, there = np.flatnonzero(active[b]), np.flatnonzero(present[b])
+        for i in there:
+            for m in there[there > i]:
                 sums[b, 0] += max(0.0, 1 - np.linalg.norm(p[b, m] - p[b, i]) / d_col[b])
+        for i in fly:
             sums[b, 1] += min(np.linalg.norm(p[b, i] - p_l[b] - offset[b, i]) / reach, 1.0)
             sums[b, 2] += min(max(0.0, 1 - clearance[b, i] / margin), 2.0)
             sums[b, 3] += np.linalg.norm(command[b, i]) / accel
@@ -193,7 +195,7 @@ def _features_by_hand(state, frame, surface, active, mode, scales, counts):
                     row += [d / reach, *(R @ normal[b, i, j])]
                 else:
                     row += [1.0, 0.0, 0.0, 0.0]
-            near = sorted((np.linalg.norm(p[b, m] - p[b, i]), m) for m in fly if m != i)
+            near = sorted((np.linalg.norm(p[b, m] - p[b, i]), m) for m in there if m != i)
             for q in range(n_nb):
                 if q < len(near):
                     d, m = near[q]
@@ -202,9 +204,8 @@ def _features_by_hand(state, frame, surface, active, mode, scales, counts):
                     row += [0.0, 0.0, 0.0, 1.0]
             row.append(float(mode[b]))
             rows[b, i] = np.clip(row, -1, 1)
-        sums[b, 4:7] = p[b, fly].sum(axis=0) / max(len(fly), 1)
-        sums[b, 7] = len(fly)
-        sums[b, 8] = float(bool(np.any(clearance[b, fly] <= 0)))
+        sums[b, 4] = len(fly)
+        sums[b, 5] = float(bool(np.any(clearance[b, fly] <= 0)))
     return rows, sums
 
 
@@ -224,14 +225,16 @@ def test_the_feature_kernel_is_its_table_and_the_sums_theirs(seed: int) -> None:
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
     clearance = rng.uniform(-2, 12, size=(B, N))
     active = rng.uniform(size=(B, N)) > 0.25
+    present = active | (rng.uniform(size=(B, N)) > 0.5)  # a failed UAV that holds its course
     mode = rng.uniform(size=B) > 0.5
     scales = (rng.uniform(20, 40, size=B), rng.uniform(4, 30, size=B), 50.0, 5.0, 7.0)
     out = np.empty((B, N, 6 + 4 * n_obs + 4 * n_nb + 1), dtype=np.float32)
     sums = np.empty((B, len(kernels.SUMS)))
     surface = (dist, normal, clearance)
-    kernels.features(state, np.ascontiguousarray(q), surface, (active, mode), scales,
-                     (n_obs, n_nb), out, sums)  # fmt: skip
-    want, want_sums = _features_by_hand(state, q, surface, active, mode, scales, (n_obs, n_nb))
+    masks = (active, present, mode)
+    kernels.features(state, np.ascontiguousarray(q), surface, masks, scales, (n_obs, n_nb), out,
+                     sums)  # fmt: skip
+    want, want_sums = _features_by_hand(state, q, surface, masks, scales, (n_obs, n_nb))
     np.testing.assert_allclose(out, want.astype(np.float32), rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(sums, want_sums, rtol=1e-12, atol=1e-12)
 

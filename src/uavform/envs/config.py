@@ -24,10 +24,15 @@ from uavform.envs.observation import Features
 from uavform.envs.reward import Weights
 from uavform.sweep.spec import SweepBase, draw_run, read_sweep
 
-__all__ = ["ACTION_MODES", "EnvConfig", "EpisodeDraws", "env_config"]
+__all__ = ["ACTION_MODES", "OPTIONS", "EnvConfig", "EpisodeDraws", "env_config"]
 
 #: How an action becomes the command: added to the controller's, or the command itself.
 ACTION_MODES = ("residual", "direct")
+
+#: The options every environment takes (docs/learning.md, "Options").
+OPTIONS = ("scenario", "sweep", "action_mode", "action_scale", "obstacles", "neighbours", "reach",
+           "weights", "clearance_margin", "separation_floor", "controller", "vehicle", "world",
+           "backend")  # fmt: skip
 
 #: Draws in a row that may give invalid scenarios before a sweep file is refused.
 _MAX_TRIES = 100
@@ -122,13 +127,23 @@ def env_config(
     vehicle: object = None,
     world: object = None,
     backend: str = "auto",
+    **unknown: object,
 ) -> EnvConfig:
     """The :class:`EnvConfig` of these options (see its docstring; ``scenario`` a built-in
     name, a TOML path or a :class:`~uavform.config.scenario.Scenario`; ``obstacles``,
-    ``neighbours`` and ``reach`` m: :class:`~uavform.envs.observation.Features`)."""
+    ``neighbours`` and ``reach`` m: :class:`~uavform.envs.observation.Features`); an option
+    it does not know is refused with the known ones named."""
     from uavform.controllers.contract import Controller
     from uavform.vehicles.contract import Vehicle
     from uavform.world.contract import World
+
+    if unknown:
+        raise ValueError(
+            f"unknown option {sorted(unknown)[0]!r} (the options: {', '.join(OPTIONS)})"
+        )
+    for name, count in (("obstacles", obstacles), ("neighbours", neighbours)):
+        if isinstance(count, bool) or not isinstance(count, (int, np.integer)):
+            raise ValueError(f"`{name}` must be a whole number (got {count!r})")
 
     if action_mode not in ACTION_MODES:
         raise ValueError(

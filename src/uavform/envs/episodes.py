@@ -16,7 +16,7 @@ Two implementations, one numbers:
   ``[controller]`` option, ``[disturbances]``, the multirotor) through the engine's
   :class:`~uavform.engine.stepper.Stepper`: every member restarts together.
 
-:func:`episodes_for` picks one.
+:func:`can_compile` says which a batch can be; :func:`episodes_for` makes it.
 """
 
 from __future__ import annotations
@@ -41,7 +41,14 @@ from uavform.vehicles.contract import Vehicle
 from uavform.world.contract import Frame, World
 from uavform.world.shapes import builtin_world
 
-__all__ = ["CompiledEpisodes", "Episodes", "Parts", "SteppedEpisodes", "episodes_for"]
+__all__ = [
+    "CompiledEpisodes",
+    "Episodes",
+    "Parts",
+    "SteppedEpisodes",
+    "can_compile",
+    "episodes_for",
+]
 
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
@@ -64,7 +71,10 @@ class Episodes(Protocol):
     v: Array
     p_l: Array
     sample: Sample
+    #: ``(B, N)``: the UAVs that fly (a failed one does not).
     active: Mask
+    #: ``(B, N)``: the UAVs that are there (a failed one that holds its course still is).
+    present: Mask
 
     def frame(self) -> Frame:
         """The leader frame ``(d_f, d_r, d_u)`` of every member at its sample, each ``(B, 3)``
@@ -83,14 +93,21 @@ class Episodes(Protocol):
         """Start ``members`` again at sample 0 (on ``scenarios``, one each, when given)."""
 
 
-def episodes_for(scenarios: Sequence[Scenario], parts: Parts, backend: Backend) -> Episodes:
-    """:class:`CompiledEpisodes` where the batch runs compiled (the built-in parts on the plain
-    model, no multirotor, numba installed and not turned off by ``backend="numpy"``), else
-    :class:`SteppedEpisodes`."""
-    params = BatchParams.from_scenarios(list(scenarios))
-    if compiled_batch(backend, params, any(part is not None for part in parts)):
+def episodes_for(
+    scenarios: Sequence[Scenario], parts: Parts, backend: Backend, compiled: bool
+) -> Episodes:
+    """:class:`CompiledEpisodes` of ``scenarios`` when ``compiled`` (the caller checked that
+    every episode can run so, see :func:`compiled_batch`), else :class:`SteppedEpisodes`."""
+    if compiled:
         return CompiledEpisodes(scenarios)
     return SteppedEpisodes(scenarios, parts, backend)
+
+
+def can_compile(scenarios: Sequence[Scenario], parts: Parts, backend: Backend) -> bool:
+    """Whether episodes of ``scenarios`` run as one compiled batch: the built-in parts on the
+    plain model, no multirotor, numba installed and not turned off by ``backend="numpy"``."""
+    params = BatchParams.from_scenarios(list(scenarios))
+    return compiled_batch(backend, params, any(part is not None for part in parts))
 
 
 def _frame(params: BatchParams, sample: Sample) -> Frame:
@@ -112,6 +129,18 @@ def _count(scenarios: Sequence[Scenario], new: Sequence[Scenario]) -> None:
             )
 
 
+def _compiled_params(scenarios: tuple[Scenario, ...], rows: list[ObstacleParams]) -> BatchParams:
+    """The batch of ``scenarios`` with their obstacle ``rows``; refused unless the compiled
+    kernels fly it."""
+    P = BatchParams.from_scenarios(scenarios, ObstacleParams.stack(rows))
+    if not P.plain or (P.vehicles is not None and bool(P.vehicles.multirotor.any())):
+        raise ValueError(
+            "compiled episodes fly the built-in controller on the plain model, on the point "
+            "mass or the thrust-limited vehicle"
+        )
+    return P
+
+
 class CompiledEpisodes:
     """The members on the compiled kernels, one clock each (see the module docstring)."""
 
@@ -127,19 +156,17 @@ class CompiledEpisodes:
         self.offsets = P.v_shape.copy()
         self.progress = np.zeros(P.batch)
         self.force = self._kernels.trim(P, self.v)
-        self.active = P.uav_mask
+        self.active = self.present = P.uav_mask
         self._resample()
 
     def _build(self, scenarios: tuple[Scenario, ...]) -> None:
         """The batch of ``scenarios`` (their obstacles from the kept rows)."""
-        P = BatchParams.from_scenarios(scenarios, ObstacleParams.stack(self._rows))
-        if not P.plain or (P.vehicles is not None and bool(P.vehicles.multirotor.any())):
-            raise ValueError(
-                "compiled episodes fly the built-in controller on the plain model, on the "
-                "point mass or the thrust-limited vehicle"
-            )
+        self._use(scenarios, _compiled_params(scenarios, self._rows))
+
+    def _use(self, scenarios: tuple[Scenario, ...], P: BatchParams) -> None:
+        """Fly the batch ``P`` of ``scenarios`` from now on."""
         self.scenarios, self.params, self.world = scenarios, P, builtin_world(P)
-        self.active = P.uav_mask
+        self.active = self.present = P.uav_mask
 
     def _resample(self) -> None:
         """The sample of every member at its own ``k``."""
@@ -162,6 +189,8 @@ class CompiledEpisodes:
         u = np.ascontiguousarray(command, dtype=np.float64)
         if u.shape != s.command.shape:
             raise ValueError(f"`command` must have shape {s.command.shape} (got {u.shape})")
+        rows = np.zeros(0, dtype=np.int64) if restart is None else np.asarray(restart, np.int64)
+        built = self._rebuilt(rows, scenarios)  # before anything moves: a refusal changes nothing
         out = self._kernels.advance_state(
             P, self.p, self.v, self.p_l, u, s.leader_velocity, self.progress, self.force
         )
@@ -170,29 +199,45 @@ class CompiledEpisodes:
             self.force = out.force
         self.offsets = s.offset_leader
         self.k = self.k + 1
-        if restart is not None and len(restart) > 0:
-            self._restart_rows(np.asarray(restart, dtype=np.int64), scenarios)
+        if rows.size:
+            self._restart_rows(rows, built)
         self._resample()
 
     def restart(self, members: Index, scenarios: Sequence[Scenario] | None = None) -> None:
         """See :meth:`Episodes.restart`."""
-        self._restart_rows(np.asarray(members, dtype=np.int64), scenarios)
+        rows = np.asarray(members, dtype=np.int64)
+        self._restart_rows(rows, self._rebuilt(rows, scenarios))
         self._resample()
 
-    def _restart_rows(self, members: Index, scenarios: Sequence[Scenario] | None) -> None:
-        """Members ``members`` back to sample 0 (on ``scenarios``), the others untouched."""
-        if scenarios is not None:
-            if len(scenarios) != len(members):
-                raise ValueError(
-                    f"one scenario per restarted member: {len(members)} members, "
-                    f"{len(scenarios)} scenarios"
-                )
-            _count(self.scenarios, scenarios)
-            new = list(self.scenarios)
-            for b, sc in zip(members.tolist(), scenarios, strict=True):
-                new[b] = sc
-                self._rows[b] = ObstacleParams.from_lists([sc.obstacles])
-            self._build(tuple(new))
+    def _rebuilt(
+        self, members: Index, scenarios: Sequence[Scenario] | None
+    ) -> tuple[tuple[Scenario, ...], list[ObstacleParams], BatchParams] | None:
+        """The batch with ``scenarios`` in place of members ``members`` (``None``: no new
+        scenarios); raises before anything changes when one cannot join."""
+        if scenarios is None:
+            return None
+        if len(scenarios) != len(members):
+            raise ValueError(
+                f"one scenario per restarted member: {len(members)} members, "
+                f"{len(scenarios)} scenarios"
+            )
+        _count(self.scenarios, scenarios)
+        new, rows = list(self.scenarios), list(self._rows)
+        for b, sc in zip(members.tolist(), scenarios, strict=True):
+            new[b] = sc
+            rows[b] = ObstacleParams.from_lists([sc.obstacles])
+        return tuple(new), rows, _compiled_params(tuple(new), rows)
+
+    def _restart_rows(
+        self,
+        members: Index,
+        built: tuple[tuple[Scenario, ...], list[ObstacleParams], BatchParams] | None,
+    ) -> None:
+        """Members ``members`` back to sample 0 (in the batch ``built``, when given), the
+        others untouched."""
+        if built is not None:
+            scenarios, self._rows, P = built
+            self._use(scenarios, P)
         P = self.params
         p0, v0, pl0 = initial_state(P)
         self.p[members], self.v[members], self.p_l[members] = p0[members], v0[members], pl0[members]
@@ -239,7 +284,7 @@ class SteppedEpisodes:
     def _peek(self) -> None:
         """Read the stepper's sample ``k``."""
         m = self.stepper.peek()
-        self.sample, self.active = m.sample, m.active
+        self.sample, self.active, self.present = m.sample, m.active, m.present
         st = self.stepper
         self.k = np.full(self.params.batch, st.k, dtype=np.int64)
         self.p, self.v, self.p_l = st.p, st.v, st.p_l

@@ -40,7 +40,11 @@ class FormationEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         "render_modes": []
     }
 
-    def __init__(self, scenario: Any = "paper", **options: Any) -> None:
+    def __init__(
+        self, scenario: Any = "paper", render_mode: str | None = None, **options: Any
+    ) -> None:
+        _no_render(render_mode)
+        self.render_mode = render_mode
         self.config = env_config(scenario, **options)
         obs, act = spaces_of(self.config)
         self.observation_space, self.action_space = obs, act  # type: ignore[assignment]
@@ -56,7 +60,8 @@ class FormationEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Start an episode (``seed``: the stream its scenario draw comes from, so that the
-        same seed repeats the episode exactly); returns the first observation and infos."""
+        same seed repeats the episode exactly; ``options`` are ignored); returns the first
+        observation and infos."""
         super().reset(seed=seed)
         self.task.rngs[0] = self.np_random
         obs, infos = self.task.reset([None])
@@ -75,14 +80,21 @@ class FormationEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return obs[0], float(reward[0]), bool(term[0]), bool(trunc[0]), _one(infos)
 
 
+def _no_render(render_mode: str | None) -> None:
+    """Refuse a render mode: the environments draw nothing (a run folder's replay does)."""
+    if render_mode is not None:
+        raise ValueError(
+            f"`render_mode` {render_mode!r}: the environments do not render; write a run "
+            "folder with its replay (uavform run) instead"
+        )
+
+
 def _one(infos: dict[str, Any]) -> dict[str, Any]:
-    """Member 0's entries of batched ``infos`` as plain Python values."""
+    """Member 0's entries of batched ``infos`` as plain Python values (the masks left
+    out)."""
     out: dict[str, Any] = {}
     for key, value in infos.items():
         if key.startswith("_"):
             continue
-        if isinstance(value, dict):
-            out[key] = {k: v[0].item() for k, v in value.items()}
-        else:
-            out[key] = np.asarray(value)[0].item()
+        out[key] = _one(value) if isinstance(value, dict) else np.asarray(value)[0].item()
     return out

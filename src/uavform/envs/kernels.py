@@ -2,9 +2,10 @@
 
 Contract: :func:`features` fills one feature row per UAV (the table of
 :mod:`uavform.envs.observation`) and, per member, the sums the reward's terms are made of
-(:data:`SUMS`: the close pairs' overlap ``Σ_{i<m} max(0, 1 − d_im / d_col)``, the tracking,
-clearance and effort sums of :mod:`uavform.envs.reward`, the formation centre and whether a
-UAV touches an obstacle), in one pass over every member and UAV (batch first, SI units in).
+(:data:`SUMS`: the close pairs' overlap ``Σ_{i<m} max(0, 1 − d_im / d_col)`` among the UAVs
+present, the tracking, clearance and effort sums of :mod:`uavform.envs.reward` over the UAVs
+that fly, how many fly and whether one touches an obstacle), in one pass over every member and
+UAV (batch first, SI units in).
 The obstacles' signed distances and normals come in from :meth:`uavform.World.surface`, so any
 world works. Nothing compiles at import; the kernel compiles on first use and is cached on
 disk.
@@ -23,8 +24,7 @@ __all__ = ["SUMS", "features"]
 Array = NDArray[np.float64]
 
 #: The columns of the per-member sums, over the UAVs that fly.
-SUMS = ("overlap", "tracking", "clearance", "effort", "centre_x", "centre_y", "centre_z",
-        "count", "contact")  # fmt: skip
+SUMS = ("overlap", "tracking", "clearance", "effort", "count", "contact")
 
 
 @numba.njit(cache=True, inline="always")
@@ -58,7 +58,7 @@ def features(
     state: tuple[Array, Array, Array, Array, Array, Array],
     frame: Array,
     surface: tuple[Array, Array, Array],
-    masks: tuple[NDArray[np.bool_], NDArray[np.bool_]],
+    masks: tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]],
     scales: tuple[Array, Array, float, float, float],
     counts: tuple[int, int],
     out: NDArray[np.float32],
@@ -70,14 +70,15 @@ def features(
     ``o`` m, the slots' desired velocities m/s and the command flown m/s² ``(B, N, 3)``;
     ``frame`` ``(B, 3, 3)``: rows ``d_f``, ``d_r``, ``d_u``; ``surface``: the obstacles'
     signed distances m ``(B, N, M)`` (``+inf`` for padding), unit normals ``(B, N, M, 3)``
-    and each UAV's clearance m ``(B, N)``; ``masks``: the UAVs that fly ``(B, N)`` and the
-    mode χ ``(B,)``; ``scales``: ``v_max`` m/s ``(B,)``, ``d_col`` m ``(B,)``, ``reach`` m,
-    the clearance margin m and the action scale m/s²; ``counts``: the obstacles and
-    neighbours each UAV sees.
+    and each UAV's clearance m ``(B, N)``; ``masks``: the UAVs that fly and the UAVs present
+    (a failed UAV that holds its course is present, not flying) ``(B, N)``, and the mode χ
+    ``(B,)``; a UAV sees the present ones as neighbours; ``scales``: ``v_max`` m/s ``(B,)``,
+    ``d_col`` m ``(B,)``, ``reach`` m, the clearance margin m and the action scale m/s²;
+    ``counts``: the obstacles and neighbours each UAV sees.
     """
     p, v, p_l, offset, slot, command = state
     dist, normal, clearance = surface
-    active, mode = masks
+    active, present, mode = masks
     v_max, d_col, reach, margin, accel = scales
     n_obs, n_nb = counts
     B, N = p.shape[0], p.shape[1]
@@ -87,11 +88,18 @@ def features(
         R = frame[b]
         total = 0.0
         track = near = effort = 0.0
-        cx = cy = cz = 0.0
         count = 0
         touch = False
         for i in range(N):
             row = out[b, i]
+            if present[b, i]:
+                for m in range(i + 1, N):
+                    if present[b, m]:
+                        d2 = 0.0
+                        for a in range(3):
+                            x = p[b, m, a] - p[b, i, a]
+                            d2 += x * x
+                        total += max(0.0, 1.0 - math.sqrt(d2) / d_col[b])
             if not active[b, i]:
                 row[:] = 0.0
                 continue
@@ -103,9 +111,6 @@ def features(
             track += min(math.sqrt(err2) / reach, 1.0)
             near += min(max(0.0, 1.0 - clearance[b, i] / margin), 2.0)
             effort += math.sqrt(u2) / accel
-            cx += p[b, i, 0]
-            cy += p[b, i, 1]
-            cz += p[b, i, 2]
             count += 1
             touch = touch or clearance[b, i] <= 0.0
             for c in range(3):
@@ -132,7 +137,7 @@ def features(
                     row[col + 1 : col + 4] = 0.0
                 col += 4
             for m in range(N):
-                if m == i or not active[b, m]:
+                if m == i or not present[b, m]:
                     gaps[m] = np.inf
                     continue
                 d2 = 0.0
@@ -140,8 +145,6 @@ def features(
                     x = p[b, m, a] - p[b, i, a]
                     d2 += x * x
                 gaps[m] = math.sqrt(d2)
-                if m > i:
-                    total += max(0.0, 1.0 - gaps[m] / d_col[b])
             got = _nearest(gaps, n_nb, picked)
             for q in range(n_nb):
                 if q < got:
@@ -157,7 +160,5 @@ def features(
                     row[col + 3] = 1.0
                 col += 4
             row[col] = 1.0 if mode[b] else 0.0
-        k = max(count, 1)
         sums[b, 0], sums[b, 1], sums[b, 2], sums[b, 3] = total, track, near, effort
-        sums[b, 4], sums[b, 5], sums[b, 6] = cx / k, cy / k, cz / k
-        sums[b, 7], sums[b, 8] = count, 1.0 if touch else 0.0
+        sums[b, 4], sums[b, 5] = count, 1.0 if touch else 0.0

@@ -17,7 +17,8 @@ restricted space        1     χ (1: single file, 0: V-shape)
 
 Every entry is clipped to ``[-1, 1]``. Obstacles and neighbours are sorted nearest first (the
 lower index on a tie); a missing one (fewer in the world, padding) reads distance 1 and zeros.
-A UAV that does not fly (a padding slot, a failed UAV) reads all zeros. The rows are filled by
+A UAV that does not fly (a padding slot, a failed UAV) reads all zeros; a failed UAV that holds
+its course is still there, and the others see it as a neighbour. The rows are filled by
 the compiled :func:`uavform.envs.kernels.features`, which also sums the close pairs' overlap
 for the reward's separation term.
 """
@@ -90,7 +91,8 @@ def observe(
     state = (_f64(ep.p), _f64(ep.v), _f64(ep.p_l), _f64(s.offset), _f64(slot), _f64(command))
     kernels.features(
         state, _f64(rows), (_f64(dist), _f64(normal), _f64(s.clearance)),
-        (np.ascontiguousarray(ep.active), np.ascontiguousarray(s.mode)),
+        (np.ascontiguousarray(ep.active), np.ascontiguousarray(ep.present),
+         np.ascontiguousarray(s.mode)),
         (_f64(P.v_max), _f64(P.d_col), float(feats.reach), *scales),
         (feats.obstacles, feats.neighbours), out, sums,
     )  # fmt: skip

@@ -12,6 +12,7 @@ from the actions gets action 0.
 
 from __future__ import annotations
 
+import copy
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -30,8 +31,11 @@ class FormationParallelEnv(ParallelEnv):  # type: ignore[misc]
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "name": "uavform_formation_v0"}
 
-    def __init__(self, scenario: Any = "paper", **options: Any) -> None:
-        self.env = FormationEnv(scenario, **options)
+    def __init__(
+        self, scenario: Any = "paper", render_mode: str | None = None, **options: Any
+    ) -> None:
+        self.env = FormationEnv(scenario, render_mode=render_mode, **options)
+        self.render_mode = render_mode
         n, f = self.env.config.count, self.env.config.features.size
         self.possible_agents = [f"uav_{i}" for i in range(n)]
         self.agents: list[str] = []
@@ -60,7 +64,9 @@ class FormationParallelEnv(ParallelEnv):  # type: ignore[misc]
         flying = self._flying()
         self.agents = [a for i, a in enumerate(self.possible_agents) if flying[i]]
         index = {a: i for i, a in enumerate(self.possible_agents)}
-        return {a: obs[index[a]] for a in self.agents}, {a: dict(info) for a in self.agents}
+        return {a: obs[index[a]] for a in self.agents}, {
+            a: copy.deepcopy(info) for a in self.agents
+        }
 
     def step(self, actions: dict[str, NDArray[Any]]) -> tuple[
         dict[str, NDArray[np.float32]], dict[str, float], dict[str, bool], dict[str, bool],
@@ -86,7 +92,7 @@ class FormationParallelEnv(ParallelEnv):  # type: ignore[misc]
         rewards = {n: reward for n in live}
         terms = {n: bool(term or not flying[index[n]]) for n in live}
         truncs = {n: bool(trunc and flying[index[n]]) for n in live}
-        infos = {n: dict(info) for n in live}
+        infos = {n: copy.deepcopy(info) for n in live}
         self.agents = [n for n in live if not (terms[n] or truncs[n])]
         return out_obs, rewards, terms, truncs, infos
 

@@ -4,10 +4,11 @@ Contract: after every step, :func:`reward_terms` gives each member's reward term
 sample it reached (docs/learning.md, "Reward"), each ``(B,)`` and dimensionless, over the UAVs
 that fly (``n`` of them, ``n_p`` pairs):
 
-- ``progress``: the formation centre's advance along the leader's course this step, over
-  ``v_ref Δt`` (about 1 at the reference speed);
+- ``progress``: the mean advance of the UAVs that fly along the leader's course this step,
+  over ``v_ref Δt`` (about 1 at the reference speed);
 - ``tracking``: ``−(1/n) Σ_i min(‖p_i − p_i^d‖ / reach, 1)``;
-- ``separation``: ``−(1/n) Σ_{pairs} max(0, 1 − d_im / d_col)``;
+- ``separation``: ``−(1/n) Σ_{pairs} max(0, 1 − d_im / d_col)`` (the pairs of UAVs present,
+  a failed one that holds its course among them);
 - ``clearance``: ``−(1/n) Σ_i min(max(0, 1 − c_i / margin), 2)``;
 - ``effort``: ``−(1/n) Σ_i ‖u_i‖ / action_scale`` (the command flown);
 - ``failure``: ``−1`` on the step that ends the episode by :func:`failed`, else 0.
@@ -85,17 +86,23 @@ def failed(contact: Mask, separation: Array, floor: Array) -> Mask:
 
 
 def reward_terms(
-    P: BatchParams, sums: Array, before: tuple[Array, Array], ended: Mask
+    P: BatchParams,
+    sums: Array,
+    moved: tuple[Array, Array, Mask, Array],
+    ended: Mask,
 ) -> dict[str, Array]:
     """The reward terms ``(B,)`` of a step (see the module docstring) from the sums of the
     sample it reached, ``(B, len(SUMS))`` (:func:`uavform.envs.observation.observe`);
-    ``before``: the formation centre m ``(B, 3)`` and the course tangent ``(B, 3)`` at the
-    step's start; ``ended``: the members that failed here."""
-    n = np.maximum(sums[:, 7], 1.0)
-    c0, tangent = before
-    moved = ((sums[:, 4:7] - c0) * tangent).sum(axis=1)
+    ``moved``: the positions before and after the step m ``(B, N, 3)``, the UAVs that flew
+    through it (at both samples) ``(B, N)`` and the course tangent at its start ``(B, 3)`` —
+    the progress is their mean advance along it, so that a UAV failing changes no centre;
+    ``ended``: the members that failed here."""
+    n = np.maximum(sums[:, 4], 1.0)
+    before, after, both, tangent = moved
+    along = ((after - before) * tangent[:, None, :]).sum(axis=-1)
+    advance = np.where(both, along, 0.0).sum(axis=1) / np.maximum(both.sum(axis=1), 1)
     return {
-        "progress": moved / (P.v_ref * P.dt),
+        "progress": advance / (P.v_ref * P.dt),
         "tracking": -sums[:, 1] / n,
         "separation": -sums[:, 0] / n,
         "clearance": -sums[:, 2] / n,

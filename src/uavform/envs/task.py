@@ -2,13 +2,14 @@
 
 Contract: a :class:`FormationTask` runs ``B`` members of one :class:`~uavform.envs.config.EnvConfig`
 (each with its own random stream for the scenario draws). :meth:`~FormationTask.reset` starts
-every member (each from its own seed); :meth:`~FormationTask.step` applies one action per
-member ``(B, N, 3)`` in ``[-1, 1]`` and returns what Gymnasium's ``step`` returns, batched:
-observations ``(B, N, F)``, rewards, terminations and truncations ``(B,)`` and a dict of
-per-member infos. ``restart`` names the members to start over instead of stepping (their
-action is ignored; they return their first observation, reward 0, neither flag), which is
-Gymnasium's next-step autoreset. Both the single and the vector environment are this class,
-so a vector environment of ``B`` members gives what ``B`` single ones give.
+members (each from its own seed); :meth:`~FormationTask.step` applies one action per member
+``(B, N, 3)`` in ``[-1, 1]`` and returns what Gymnasium's ``step`` returns, batched:
+observations ``(B, N, F)``, rewards, terminations and truncations ``(B,)`` and the infos in
+Gymnasium's vector layout (every key with its ``_key`` mask). ``restart`` names the members
+to start over instead of stepping (their action is ignored; they return their first
+observation, reward 0, neither flag), which is Gymnasium's next-step autoreset. Both the
+single and the vector environment are this class, so a vector environment of ``B`` members
+gives what ``B`` single ones give.
 """
 
 from __future__ import annotations
@@ -21,11 +22,11 @@ from numpy.typing import NDArray
 
 from uavform.config.scenario import Scenario
 from uavform.envs.config import EnvConfig
-from uavform.envs.episodes import Episodes, episodes_for
+from uavform.envs.episodes import Episodes, can_compile, episodes_for
 from uavform.envs.observation import observe
 from uavform.envs.reward import TERMS, Outcome, failed, reward_terms
 
-__all__ = ["FormationTask", "Step"]
+__all__ = ["FormationTask", "Step", "native"]
 
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
@@ -33,6 +34,32 @@ Mask = NDArray[np.bool_]
 
 #: ``(observations, rewards, terminated, truncated, infos)``, batched.
 Step = tuple[NDArray[np.float32], Array, Mask, Mask, dict[str, Any]]
+
+#: Keys of a sweep's ``[random]`` that can take an episode off the compiled batch.
+_ENGINE_KEYS = ("vehicle.", "controller.", "disturbances.")
+
+
+def native(config: EnvConfig) -> bool:
+    """Whether every episode of ``config`` runs in one compiled batch: the configured
+    scenario, or every grid point of its sweep file with no ``[random]`` field that can
+    change the model (``vehicle.*``, ``controller.*``, ``disturbances.*``)."""
+    draws = config.draws
+    if draws is None:
+        scenarios: tuple[Scenario, ...] = (config.scenario,)
+    else:
+        if any(key.startswith(_ENGINE_KEYS) for key in draws.base.file.random):
+            return False
+        scenarios = draws.base.scenarios
+    return can_compile(scenarios, config.parts, config.backend)
+
+
+def _masked(values: dict[str, Any], mask: Mask) -> dict[str, Any]:
+    """``values`` (arrays ``(B,)`` or dicts of them) with Gymnasium's ``_key`` masks."""
+    out: dict[str, Any] = {}
+    for key, value in values.items():
+        out[key] = _masked(value, mask) if isinstance(value, dict) else value
+        out[f"_{key}"] = mask.copy()
+    return out
 
 
 class FormationTask:
@@ -42,6 +69,7 @@ class FormationTask:
         if num < 1:
             raise ValueError(f"`num_envs` must be >= 1 (got {num})")
         self.config, self.num = config, num
+        self.compiled = native(config)
         self.rngs = [seeding.np_random()[0] for _ in range(num)]
         self.parts = config.copy_parts()
         self.episodes: Episodes | None = None
@@ -62,8 +90,7 @@ class FormationTask:
     def _floor(self) -> Array:
         """The separation below which an episode fails, m ``(B,)``."""
         floor = self.config.separation_floor
-        ep = self._ep
-        return ep.params.d_col / 4.0 if floor is None else np.full(self.num, floor)
+        return self._ep.params.d_col / 4.0 if floor is None else np.full(self.num, floor)
 
     @property
     def _ep(self) -> Episodes:
@@ -71,44 +98,61 @@ class FormationTask:
             raise RuntimeError("call reset() before step()")
         return self.episodes
 
-    def reset(self, seeds: list[int | None]) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        """Every member from sample 0, member ``b``'s stream seeded with ``seeds[b]``
-        (``None``: it goes on); returns the observations and infos."""
-        for b, seed in enumerate(seeds):
-            if seed is not None:
-                self.rngs[b] = seeding.np_random(seed)[0]
-        scenarios = [self._scenario(b) for b in range(self.num)]
-        ep = self.episodes
-        if ep is None:
-            self.episodes = ep = episodes_for(scenarios, self.parts, self.config.backend)
-        else:
-            everyone = np.arange(self.num, dtype=np.int64)
-            ep.restart(everyone, None if self.config.draws is None else scenarios)
-        obs, sums = observe(ep, self.config.features, np.zeros_like(ep.p), self._scales)
-        self.outcome = Outcome.start(sums[:, 8] > 0, ep.sample.min_separation)
-        self._mark(sums)
-        return obs, self._infos(np.zeros(self.num, dtype=bool))
-
     @property
     def _scales(self) -> tuple[float, float]:
         """The clearance margin m and the action scale m/s²."""
         return self.config.clearance_margin, self.config.action_scale
 
-    def _mark(self, sums: Array) -> None:
-        """Keep the formation centre (from the sample's ``sums``) and the course tangent
-        where the next step starts."""
-        self._centre = sums[:, 4:7].copy()
-        self._tangent = self._ep.frame()[0]
+    def reset(
+        self, seeds: list[int | None], rows: Index | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Members ``rows`` (``None``: every one) from sample 0, member ``b``'s stream seeded
+        with ``seeds[b]`` (``None``: it goes on); returns every member's observation and the
+        infos of those reset."""
+        every = np.arange(self.num, dtype=np.int64)
+        rows = every if rows is None else np.asarray(rows, dtype=np.int64)
+        for b in rows.tolist():
+            if seeds[b] is not None:
+                self.rngs[b] = seeding.np_random(seeds[b])[0]
+        draws = self.config.draws
+        scenarios = [self._scenario(int(b)) for b in rows]
+        ep = self.episodes
+        if ep is None:
+            if rows.size != self.num:
+                raise RuntimeError("call reset() for every member first")
+            self.episodes = ep = episodes_for(scenarios, self.parts, self.config.backend,
+                                              self.compiled)  # fmt: skip
+        else:
+            ep.restart(rows, None if draws is None else scenarios)
+        obs, sums = observe(ep, self.config.features, np.zeros_like(ep.p), self._scales)
+        contact = sums[:, 5] > 0
+        if rows.size == self.num or not hasattr(self, "outcome"):
+            self.outcome = Outcome.start(contact, ep.sample.min_separation)
+        else:
+            self.outcome.reset(rows, contact, ep.sample.min_separation)
+        self._mark()
+        mask = np.zeros(self.num, dtype=bool)
+        mask[rows] = True
+        return obs, _masked({"k": ep.k.copy()}, mask)
 
-    def command(self, action: NDArray[Any]) -> Array:
+    def _mark(self) -> None:
+        """Keep the positions, the UAVs that fly and the course tangent where the next step
+        starts."""
+        ep = self._ep
+        self._before = (ep.p.copy(), ep.active.copy(), ep.frame()[0].copy())
+
+    def command(self, action: NDArray[Any], ignored: Index | None = None) -> Array:
         """The command m/s² ``(B, N, 3)`` of ``action`` ``(B, N, 3)`` (clipped to
-        ``[-1, 1]``; 0 for a UAV that does not fly)."""
+        ``[-1, 1]``; 0 for a UAV that does not fly); the members ``ignored`` (starting over)
+        may give anything."""
         ep, cfg = self._ep, self.config
-        a = np.asarray(action, dtype=np.float64)
+        a = np.array(action, dtype=np.float64)
         if a.shape != ep.p.shape:
             raise ValueError(
                 f"the action must have shape {ep.p.shape[1:]} per member (got {a.shape})"
             )
+        if ignored is not None:
+            a[ignored] = 0.0
         if not np.all(np.isfinite(a)):
             raise ValueError("the action must be finite")
         u = cfg.action_scale * np.clip(a, -1.0, 1.0)
@@ -120,19 +164,21 @@ class FormationTask:
         """One step of every member, the members ``restart`` started over instead (see the
         module docstring)."""
         ep, cfg = self._ep, self.config
-        u = self.command(action)
         rows = np.zeros(0, dtype=np.int64) if restart is None else np.asarray(restart, np.int64)
+        u = self.command(action, rows)
         new = None
         if cfg.draws is not None and rows.size:
             new = [self._scenario(int(b)) for b in rows]
         ep.step(u, rows, new)
         s, P = ep.sample, ep.params
         obs, sums = observe(ep, cfg.features, u, self._scales)
-        contact = sums[:, 8] > 0
+        contact = sums[:, 5] > 0
         terminated = failed(contact, s.min_separation, self._floor())
         collapse = terminated & ~contact
         truncated = (ep.k >= P.steps_each) & ~terminated
-        terms = reward_terms(P, sums, (self._centre, self._tangent), terminated)
+        p0, fly0, tangent = self._before
+        moved = (p0, ep.p, fly0 & ep.active, tangent)
+        terms = reward_terms(P, sums, moved, terminated)
         reward = cfg.weights.total(terms)
         stepped = np.setdiff1d(np.arange(self.num), rows)
         out = self.outcome
@@ -141,38 +187,31 @@ class FormationTask:
         out.length[stepped] += 1
         if rows.size:
             out.reset(rows, contact, s.min_separation)
-            reward[rows] = 0.0
-            terminated[rows] = truncated[rows] = False
-            for name in TERMS:
-                terms[name][rows] = 0.0
-        self._mark(sums)
-        infos = self._infos(terminated | truncated, terms, terminated, (contact, collapse))
+            for flags in (reward, terminated, truncated, contact, collapse, *terms.values()):
+                flags[rows] = 0
+        self._mark()
+        infos = self._infos(terminated, truncated, terms, (contact, collapse))
         return obs, reward, terminated, truncated, infos
 
     def _infos(
-        self,
-        ended: Mask,
-        terms: dict[str, Array] | None = None,
-        terminated: Mask | None = None,
-        why: tuple[Mask, Mask] | None = None,
+        self, terminated: Mask, truncated: Mask, terms: dict[str, Array], why: tuple[Mask, Mask]
     ) -> dict[str, Any]:
-        """The per-member infos (docs/learning.md, "Infos"): the sample index, the reward
-        terms and, for members whose episode ended, its ``outcome``."""
+        """The step's infos (docs/learning.md, "Ending, success and infos") in Gymnasium's
+        vector layout: the sample index, the reward terms, contact and collapse for every
+        member, and the ``outcome`` of the members whose episode ended."""
         ep = self._ep
-        infos: dict[str, Any] = {"k": ep.k.copy()}
-        if terms is not None:
-            infos["terms"] = {name: terms[name].copy() for name in TERMS}
-        if why is not None:
-            infos["contact"], infos["collapse"] = why[0].copy(), why[1].copy()
+        every = np.ones(self.num, dtype=bool)
+        infos = _masked({"k": ep.k.copy(), "terms": {name: terms[name].copy() for name in TERMS},
+                         "contact": why[0].copy(), "collapse": why[1].copy()}, every)  # fmt: skip
+        ended = terminated | truncated
         if ended.any():
-            assert terminated is not None
             out = self.outcome
-            infos["outcome"] = {
+            outcome = {
                 "success": out.success(ep.params.d_col, terminated),
                 "contact": out.contact.copy(),
                 "min_separation": out.min_separation.copy(),
                 "return": out.ret.copy(),
                 "length": out.length.copy(),
             }
-            infos["_outcome"] = ended.copy()
+            infos.update(_masked({"outcome": outcome}, ended))
         return infos

@@ -23,19 +23,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from uavform.config.batch import BatchParams
-from uavform.engine.loop import compiled_batch
-from uavform.envs.config import EnvConfig, env_config
-from uavform.envs.formation import FormationEnv, spaces_of
-from uavform.envs.task import FormationTask
+from uavform.envs.config import env_config
+from uavform.envs.formation import FormationEnv, _no_render, spaces_of
+from uavform.envs.task import FormationTask, native
 
-__all__ = ["FormationVectorEnv", "make_vector_env", "native"]
-
-
-def native(config: EnvConfig) -> bool:
-    """Whether ``config``'s episodes run as one compiled batch (see the module docstring)."""
-    params = BatchParams.from_scenarios([config.scenario])
-    return compiled_batch(config.backend, params, any(p is not None for p in config.parts))
+__all__ = ["FormationVectorEnv", "make_vector_env"]
 
 
 class FormationVectorEnv(VectorEnv[Any, Any, Any]):
@@ -47,7 +39,12 @@ class FormationVectorEnv(VectorEnv[Any, Any, Any]):
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
 
-    def __init__(self, num_envs: int = 1, scenario: Any = "paper", **options: Any) -> None:
+    def __init__(
+        self, num_envs: int = 1, scenario: Any = "paper", render_mode: str | None = None,
+        **options: Any,
+    ) -> None:  # fmt: skip
+        _no_render(render_mode)
+        self.render_mode = render_mode
         self.config = env_config(scenario, **options)
         if not native(self.config):
             raise ValueError(
@@ -73,7 +70,9 @@ class FormationVectorEnv(VectorEnv[Any, Any, Any]):
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Start every member (``seed`` an int: member ``b`` from ``seed + b``; a list: one
-        each; ``None``: the streams go on)."""
+        each; ``None``: the streams go on), or only those of ``options["reset_mask"]`` (a
+        bool array ``(B,)``, as Gymnasium's vector environments take it; the others fly on).
+        Other options are ignored."""
         B = self.num_envs
         if seed is None:
             seeds: list[int | None] = [None] * B
@@ -85,8 +84,20 @@ class FormationVectorEnv(VectorEnv[Any, Any, Any]):
             seeds = list(seed)
         if isinstance(seed, int):
             self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seed)
-        obs, infos = self.task.reset(seeds)
-        self._pending[:] = False
+        mask = None if options is None else options.get("reset_mask")
+        if mask is None:
+            obs, infos = self.task.reset(seeds)
+            self._pending[:] = False
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (B,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({B},) with a True"
+                )
+            if not self._started:
+                raise RuntimeError("call reset() without a mask first")
+            obs, infos = self.task.reset(seeds, np.flatnonzero(mask).astype(np.int64))
+            self._pending[mask] = False
         self._started = True
         return obs, infos
 

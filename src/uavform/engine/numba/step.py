@@ -22,6 +22,7 @@ disk); it raises ``ImportError`` when numba is missing, which the engine's ``"au
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from typing import Any
 
@@ -235,12 +236,15 @@ def _work(md: Model) -> int:
 _PLANS: dict[int, tuple[Prepared, _Plan]] = {}
 
 
-def _plan(prep: Prepared) -> _Plan:
-    """The :class:`_Plan` of ``prep`` (made once, then cached)."""
-    hit = _PLANS.get(id(prep.model))
+def _plan(P: BatchParams, prep: Prepared) -> _Plan:
+    """The :class:`_Plan` of ``prep``, the packing of ``P`` (made once, then cached while
+    ``P`` lives, as :func:`~uavform.engine.numba.records.prepared` caches ``prep``)."""
+    hit = _PLANS.get(id(P))
     if hit is None or hit[0] is not prep:
         hit = (prep, _Plan(prep))
-        _PLANS[id(prep.model)] = hit
+        if id(P) not in _PLANS:
+            weakref.finalize(P, _PLANS.pop, id(P), None)
+        _PLANS[id(P)] = hit
     return hit[1]
 
 
@@ -262,7 +266,7 @@ def sample(
     member searches one.
     """
     prep = prepared(P, search)
-    plan, md = _plan(prep), prep.model
+    plan, md = _plan(P, prep), prep.model
     ks = np.asarray(k, dtype=np.int64)
     outside = bool(np.any((ks < 0) | (ks > P.steps)))
     if outside and bool(np.any(md.member["moving"] & md.member["use_tree"])):
@@ -321,7 +325,7 @@ def advance_state(
     out = State(np.empty_like(st.p), np.empty_like(st.v), np.empty_like(st.p_l), st.o_prev,
                 np.empty_like(sigma), np.empty_like(f))  # fmt: skip
     thrust = f if f.shape[0] > 0 else None
-    _advance(md, st, _f64(command), _f64(leader_velocity), out, _plan(prep).route, thrust)
+    _advance(md, st, _f64(command), _f64(leader_velocity), out, _plan(P, prep).route, thrust)
     return out
 
 
