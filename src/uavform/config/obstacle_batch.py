@@ -47,12 +47,9 @@ class ObstacleParams:
         m = max((len(obs) for obs in members), default=0)
         parts = [[o.parts() for o in obs] for obs in members]
         s = max((len(p) for member in parts for p in member), default=1)
-        kind = np.full((b, m, s), -1, dtype=np.int64)
-        center, half = np.zeros((b, m, s, 3)), np.zeros((b, m, s, 3))
-        radius, axis = np.zeros((b, m, s)), np.zeros((b, m, s, 2))
-        axis[..., 0] = 1.0
-        velocity = np.zeros((b, m, 3))
-        shape = np.full((b, m), -1, dtype=np.int64)
+        out = cls.padding(b, m, s)
+        kind, center, radius, half, axis = out.kind, out.center, out.radius, out.half, out.axis
+        velocity, shape = out.velocity, out.shape
         for i, obs in enumerate(members):
             for j, ob in enumerate(obs):
                 velocity[i, j] = ob.velocity
@@ -61,7 +58,17 @@ class ObstacleParams:
                     kind[i, j, k] = part.kind
                     center[i, j, k], radius[i, j, k] = part.center, part.radius
                     half[i, j, k], axis[i, j, k] = part.half, part.axis
-        return cls(kind, center, radius, half, axis, velocity, shape)
+        return out
+
+    @classmethod
+    def padding(cls, b: int, m: int, s: int) -> ObstacleParams:
+        """``b`` members of ``m`` obstacle slots of ``s`` parts, every one padding (kind and
+        shape ``-1``, zeros, the axis ``(1, 0)``), to be filled in."""
+        axis = np.zeros((b, m, s, 2))
+        axis[..., 0] = 1.0
+        return cls(np.full((b, m, s), -1, dtype=np.int64), np.zeros((b, m, s, 3)),
+                   np.zeros((b, m, s)), np.zeros((b, m, s, 3)), axis, np.zeros((b, m, 3)),
+                   np.full((b, m), -1, dtype=np.int64))  # fmt: skip
 
     @classmethod
     def stack(cls, rows: Sequence[ObstacleParams]) -> ObstacleParams:
@@ -72,22 +79,17 @@ class ObstacleParams:
         b = sum(r.kind.shape[0] for r in rows)
         m = max(r.kind.shape[1] for r in rows)
         s = max(r.kind.shape[2] for r in rows)
-        kind = np.full((b, m, s), -1, dtype=np.int64)
-        center, half = np.zeros((b, m, s, 3)), np.zeros((b, m, s, 3))
-        radius, axis = np.zeros((b, m, s)), np.zeros((b, m, s, 2))
-        axis[..., 0] = 1.0
-        velocity = np.zeros((b, m, 3))
-        shape = np.full((b, m), -1, dtype=np.int64)
+        out = cls.padding(b, m, s)
         i = 0
         for r in rows:
             n, rm, rs = r.kind.shape
-            rows_ = slice(i, i + n)
-            kind[rows_, :rm, :rs], center[rows_, :rm, :rs] = r.kind, r.center
-            radius[rows_, :rm, :rs], half[rows_, :rm, :rs] = r.radius, r.half
-            axis[rows_, :rm, :rs], velocity[rows_, :rm] = r.axis, r.velocity
-            shape[rows_, :rm] = r.shape
+            at = slice(i, i + n)
+            out.kind[at, :rm, :rs], out.center[at, :rm, :rs] = r.kind, r.center
+            out.radius[at, :rm, :rs], out.half[at, :rm, :rs] = r.radius, r.half
+            out.axis[at, :rm, :rs], out.velocity[at, :rm] = r.axis, r.velocity
+            out.shape[at, :rm] = r.shape
             i += n
-        return cls(kind, center, radius, half, axis, velocity, shape)
+        return out
 
     @classmethod
     def spheres(cls, centers: Array, radii: Array, mask: NDArray[np.bool_]) -> ObstacleParams:

@@ -54,6 +54,69 @@ def _nearest(d: Array, count: int, picked: NDArray[np.int64]) -> int:
 
 
 @numba.njit(cache=True)
+def _obstacle_columns(
+    row: NDArray[np.float32], R: Array, dist: Array, normal: Array, count: int, reach: float,
+    picked: NDArray[np.int64],
+) -> int:  # fmt: skip
+    """Columns 6 … of one UAV's ``row``: its ``count`` nearest obstacles' distances
+    ``(M,)`` m over ``reach`` and normals ``(M, 3)`` in the frame ``R``; returns the next
+    column."""
+    col = 6
+    got = _nearest(dist, count, picked)
+    for q in range(count):
+        if q < got:
+            j = picked[q]
+            row[col] = _clip(dist[j] / reach)
+            for c in range(3):
+                s = 0.0
+                for a in range(3):
+                    s += R[c, a] * normal[j, a]
+                row[col + 1 + c] = _clip(s)
+        else:
+            row[col] = 1.0
+            row[col + 1 : col + 4] = 0.0
+        col += 4
+    return col
+
+
+@numba.njit(cache=True)
+def _neighbour_columns(
+    row: NDArray[np.float32], col: int, R: Array, uav: tuple[Array, int, NDArray[np.bool_]],
+    count: int, reach: float, scratch: tuple[NDArray[np.int64], Array],
+) -> int:  # fmt: skip
+    """Columns ``col`` … of UAV ``i``'s ``row``: its ``count`` nearest neighbours among the
+    ``present`` ones, from positions ``p`` m ``(N, 3)`` (``uav = (p, i, present)``), in the
+    frame ``R``; ``scratch``: room for the picks and the ``N`` distances; returns the next
+    column."""
+    p, i, present = uav
+    picked, gaps = scratch
+    N = p.shape[0]
+    for m in range(N):
+        gaps[m] = np.inf
+        if m != i and present[m]:
+            d2 = 0.0
+            for a in range(3):
+                x = p[m, a] - p[i, a]
+                d2 += x * x
+            gaps[m] = math.sqrt(d2)
+    got = _nearest(gaps, count, picked)
+    for q in range(count):
+        if q < got:
+            m = picked[q]
+            for c in range(3):
+                s = 0.0
+                for a in range(3):
+                    s += R[c, a] * (p[m, a] - p[i, a])
+                row[col + c] = _clip(s / reach)
+            row[col + 3] = _clip(gaps[m] / reach)
+        else:
+            row[col : col + 3] = 0.0
+            row[col + 3] = 1.0
+        col += 4
+    return col
+
+
+@numba.njit(cache=True)
 def features(
     state: tuple[Array, Array, Array, Array, Array, Array],
     frame: Array,
@@ -121,44 +184,9 @@ def features(
                     w += R[c, a] * (v[b, i, a] - slot[b, i, a])
                 row[c] = _clip(e / reach)
                 row[3 + c] = _clip(w / v_max[b])
-            col = 6
-            got = _nearest(dist[b, i], n_obs, picked)
-            for q in range(n_obs):
-                if q < got:
-                    j = picked[q]
-                    row[col] = _clip(dist[b, i, j] / reach)
-                    for c in range(3):
-                        s = 0.0
-                        for a in range(3):
-                            s += R[c, a] * normal[b, i, j, a]
-                        row[col + 1 + c] = _clip(s)
-                else:
-                    row[col] = 1.0
-                    row[col + 1 : col + 4] = 0.0
-                col += 4
-            for m in range(N):
-                if m == i or not present[b, m]:
-                    gaps[m] = np.inf
-                    continue
-                d2 = 0.0
-                for a in range(3):
-                    x = p[b, m, a] - p[b, i, a]
-                    d2 += x * x
-                gaps[m] = math.sqrt(d2)
-            got = _nearest(gaps, n_nb, picked)
-            for q in range(n_nb):
-                if q < got:
-                    m = picked[q]
-                    for c in range(3):
-                        s = 0.0
-                        for a in range(3):
-                            s += R[c, a] * (p[b, m, a] - p[b, i, a])
-                        row[col + c] = _clip(s / reach)
-                    row[col + 3] = _clip(gaps[m] / reach)
-                else:
-                    row[col : col + 3] = 0.0
-                    row[col + 3] = 1.0
-                col += 4
+            col = _obstacle_columns(row, R, dist[b, i], normal[b, i], n_obs, reach, picked)
+            col = _neighbour_columns(row, col, R, (p[b], i, present[b]), n_nb, reach,
+                                     (picked, gaps))  # fmt: skip
             row[col] = 1.0 if mode[b] else 0.0
         sums[b, 0], sums[b, 1], sums[b, 2], sums[b, 3] = total, track, near, effort
         sums[b, 4], sums[b, 5] = count, 1.0 if touch else 0.0
