@@ -16,7 +16,7 @@ Then the paper's controller (residual 0) and the learned policy fly the same ``-
 held-out forests; the success rates (no contact, every separation above d_col) are printed
 with their 95 % Wilson intervals and written to ``--out`` as JSON::
 
-    python examples/learn_residual.py                      # about 2 minutes on 2 cores
+    python examples/learn_residual.py                      # about a minute on 2 cores
     python examples/learn_residual.py --generations 2 --population 4 --elite 2 --episodes 4 --test 8
 
 Needs only numpy and the ``learn`` extra (``pip install 'uavform[learn]'``).

@@ -271,3 +271,18 @@ def test_a_controller_of_ones_own_flies_its_own_run_and_is_copied() -> None:
     ps, _ = _fly(env)
     np.testing.assert_array_equal(ps, run.position)
     assert not hasattr(mine, "setup")  # the environment drove its own copy
+
+
+def test_a_world_of_ones_own_is_what_the_uavs_observe() -> None:
+    from uavform import BatchParams
+    from uavform.world import Spheres
+
+    sc = short(seconds=0.5)
+    world = Spheres.from_params(BatchParams.from_scenarios([sc]))
+    run = simulate(sc, world=world)
+    env = FormationEnv(sc, world=world)
+    ps, _ = _fly(env)
+    np.testing.assert_array_equal(ps, run.position)
+    assert env.episodes.world is not world  # its own copy, answering the same
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(obs, FormationEnv(sc).reset(seed=0)[0])
