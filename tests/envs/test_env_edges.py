@@ -129,3 +129,5 @@ def test_unknown_options_render_modes_and_fractional_counts_are_refused(
 ) -> None:
     with pytest.raises(ValueError, match=message):
         FormationEnv(short(seconds=0.1), **options)
+    with pytest.raises(ValueError, match=message):
+        gym.make_vec("uavform/Formation-v0", num_envs=2, scenario=short(seconds=0.1), **options)

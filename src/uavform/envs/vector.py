@@ -116,12 +116,13 @@ class FormationVectorEnv(VectorEnv[Any, Any, Any]):
 
 
 def make_vector_env(
-    num_envs: int = 1, scenario: Any = "paper", **options: Any
+    num_envs: int = 1, scenario: Any = "paper", render_mode: str | None = None, **options: Any
 ) -> VectorEnv[Any, Any, Any]:
     """The vector entry point of ``uavform/Formation-v0``: :class:`FormationVectorEnv` where
     the episodes run as one compiled batch, else Gymnasium's ``SyncVectorEnv`` of
     :class:`~uavform.envs.formation.FormationEnv` (each drives its own copy of a controller,
     vehicle or world given)."""
+    _no_render(render_mode)
     if native(env_config(scenario, **options)):
         return FormationVectorEnv(num_envs, scenario, **options)
     make = partial(FormationEnv, scenario, **options)
