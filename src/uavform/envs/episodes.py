@@ -169,14 +169,15 @@ class CompiledEpisodes:
         self.active = self.present = P.uav_mask
 
     def _resample(self) -> None:
-        """The sample of every member at its own ``k``."""
+        """The sample of every member at its own ``k`` (and its leader frame)."""
         self.sample = self._kernels.sample(
             self.params, self.p, self.v, self.p_l, self.offsets, k=self.k, progress=self.progress
         )
+        self._frame = _frame(self.params, self.sample)
 
     def frame(self) -> Frame:
-        """See :meth:`Episodes.frame`."""
-        return _frame(self.params, self.sample)
+        """See :meth:`Episodes.frame` (made once per sample)."""
+        return self._frame
 
     def step(
         self,
@@ -288,10 +289,11 @@ class SteppedEpisodes:
         st = self.stepper
         self.k = np.full(self.params.batch, st.k, dtype=np.int64)
         self.p, self.v, self.p_l = st.p, st.v, st.p_l
+        self._frame = _frame(self.params, self.sample)
 
     def frame(self) -> Frame:
-        """See :meth:`Episodes.frame`."""
-        return _frame(self.params, self.sample)
+        """See :meth:`Episodes.frame` (made once per sample)."""
+        return self._frame
 
     def step(
         self,
