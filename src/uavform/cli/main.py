@@ -20,6 +20,7 @@ from rich.table import Table
 
 from uavform.cli.compare import compare
 from uavform.cli.options import controller_option, parse_controllers
+from uavform.cli.suite import suite, suite_report
 from uavform.cli.sweep import sweep, sweep_report
 from uavform.config.memory import RunTooLargeError
 from uavform.config.scenario import (
@@ -385,6 +386,8 @@ def animate(
 app.add_command(sweep)  # the sweep commands live in their package, uavform.cli.sweep
 app.add_command(sweep_report)
 app.add_command(compare)  # uavform.cli.compare
+app.add_command(suite)  # uavform.cli.suite
+app.add_command(suite_report)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

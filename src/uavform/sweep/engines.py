@@ -1,12 +1,14 @@
 """Where a sweep's batches run: this process, local worker processes, or a Dask cluster.
 
-Contract: every engine runs the same function on the same batches —
-:func:`simulate_members`, which simulates a batch's scenarios (given as resolved TOML, so what
-runs is exactly what the database stores) with ``simulate_batch(..., metrics_only=True)`` and,
-when the batch raises, retries its members one by one so that one bad run is ``failed`` and the
-rest are ``done``. :meth:`Engine.run` yields ``(batch, outcomes)`` as batches finish, keeping
-a bounded number in flight; a batch lost with its worker (a crash, a killed process) is split
-and retried, each member up to :data:`MAX_ATTEMPTS` times. Engines never touch the database.
+Contract: every engine runs the same function on the same batches — by default
+:func:`simulate_members` (through :func:`sweep_work`; a study of its own, such as the suite,
+passes another :data:`Work` of the same shape), which simulates a batch's scenarios (given as
+resolved TOML, so what runs is exactly what the database stores) with ``simulate_batch(...,
+metrics_only=True)`` and, when the batch raises, retries its members one by one so that one bad
+run is ``failed`` and the rest are ``done``. :meth:`Engine.run` yields ``(batch, outcomes)`` as
+batches finish, keeping a bounded number in flight; a batch lost with its worker (a crash, a
+killed process) is split and retried, each member up to :data:`MAX_ATTEMPTS` times. Engines
+never touch the database.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import tomllib
 import traceback
 from abc import ABC, abstractmethod
 from collections import deque
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -39,7 +41,12 @@ __all__ = [
     "Engine",
     "InlineEngine",
     "LocalEngine",
+    "Work",
+    "error_text",
+    "failed_outcome",
+    "one_thread",
     "simulate_members",
+    "sweep_work",
 ]
 
 #: Tries of a single run whose worker was lost before it is recorded as ``failed``.
@@ -51,15 +58,18 @@ _ERROR_CHARS = 4000
 
 @dataclass(frozen=True)
 class Batch:
-    """Runs simulated together: ids and resolved scenario TOML, in run order."""
+    """Runs simulated together: ids and resolved scenario TOML, in run order; ``context``
+    what the :data:`Work` needs beside them (picklable; ``None`` for a sweep)."""
 
     index: int
     run_ids: tuple[str, ...]
     tomls: tuple[str, ...]
     attempt: int = 1
+    context: Any = None
 
 
-def _error(exc: BaseException) -> str:
+def error_text(exc: BaseException) -> str:
+    """The traceback of ``exc``, its last :data:`_ERROR_CHARS` characters (for ``error``)."""
     text = "".join(traceback.format_exception(exc)).strip()
     return text if len(text) <= _ERROR_CHARS else "…" + text[-_ERROR_CHARS:]
 
@@ -85,12 +95,12 @@ def _simulate(
     ]
 
 
-def _failed(run_id: str, exc: BaseException) -> Outcome:
+def failed_outcome(run_id: str, exc: BaseException) -> Outcome:
     """A run that raised: the code that tried it is known, no backend ran it to the end."""
-    return Outcome(run_id, "failed", None, _error(exc), 0.0, run_provenance(None, None))
+    return Outcome(run_id, "failed", None, error_text(exc), 0.0, run_provenance(None, None))
 
 
-def _one_thread() -> None:
+def one_thread() -> None:
     """Parallelism is across workers: keep each worker's compiled kernels on one thread (which
     also makes results independent of the worker's core count)."""
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # read when numba is first imported
@@ -115,7 +125,7 @@ def simulate_members(
     the traceback; the others are ``done``.
     """
     if single_thread:
-        _one_thread()
+        one_thread()
     outcomes: dict[str, Outcome] = {}
     ids, scenarios = [], []
     for run_id, text in zip(run_ids, tomls, strict=True):
@@ -123,20 +133,33 @@ def simulate_members(
             scenarios.append(Scenario.model_validate(tomllib.loads(text)))
             ids.append(run_id)
         except Exception as exc:
-            outcomes[run_id] = _failed(run_id, exc)
+            outcomes[run_id] = failed_outcome(run_id, exc)
     if ids:
         try:
             outcomes.update((o.run_id, o) for o in _simulate(ids, scenarios, backend, controller))
         except Exception as batch_exc:
             if len(ids) == 1:
-                outcomes[ids[0]] = _failed(ids[0], batch_exc)
+                outcomes[ids[0]] = failed_outcome(ids[0], batch_exc)
             else:  # find the bad member(s): run each alone
                 for run_id, sc in zip(ids, scenarios, strict=True):
                     try:
                         outcomes[run_id] = _simulate([run_id], [sc], backend, controller)[0]
                     except Exception as exc:
-                        outcomes[run_id] = _failed(run_id, exc)
+                        outcomes[run_id] = failed_outcome(run_id, exc)
     return [outcomes[i] for i in run_ids]
+
+
+#: What a worker does with one batch: ``work(batch, backend, controller, single_thread)`` →
+#: one :class:`~uavform.sweep.store.Outcome` per member, in order. A module-level function,
+#: so that worker processes and Dask can pickle it by name.
+Work = Callable[[Batch, str, ControllerSpec | None, bool], list[Outcome]]
+
+
+def sweep_work(
+    batch: Batch, backend: str, controller: ControllerSpec | None, single_thread: bool
+) -> list[Outcome]:
+    """A sweep's :data:`Work`: :func:`simulate_members` of the batch."""
+    return simulate_members(batch.run_ids, batch.tomls, backend, single_thread, controller)
 
 
 class Engine(ABC):
@@ -144,6 +167,8 @@ class Engine(ABC):
 
     #: The controller of the batches being run (``None``: the built-in one).
     controller: ControllerSpec | None = None
+    #: What a worker does with each batch (set by :meth:`run`).
+    work: Work = staticmethod(sweep_work)
 
     name = "engine"
     #: Worker processes (or threads of a cluster) the batches are spread over.
@@ -178,10 +203,16 @@ class Engine(ABC):
         self.close()
 
     def run(
-        self, batches: Iterable[Batch], backend: str, controller: ControllerSpec | None = None
+        self,
+        batches: Iterable[Batch],
+        backend: str,
+        controller: ControllerSpec | None = None,
+        work: Work = sweep_work,
     ) -> Iterator[tuple[Batch, list[Outcome]]]:
-        """Yield ``(batch, outcomes)`` as batches finish, in any order."""
+        """Yield ``(batch, outcomes)`` as batches finish, in any order; each batch is given to
+        ``work`` in a worker."""
         self.controller = controller
+        self.work = work
         source = iter(batches)
         retry: deque[Batch] = deque()
         inflight: dict[Any, Batch] = {}
@@ -213,13 +244,13 @@ class Engine(ABC):
                         self._lost(exc)
                         if len(batch.run_ids) > 1:
                             retry.extend(
-                                Batch(batch.index, (i,), (t,), batch.attempt + 1)
+                                Batch(batch.index, (i,), (t,), batch.attempt + 1, batch.context)
                                 for i, t in zip(batch.run_ids, batch.tomls, strict=True)
                             )
                         elif batch.attempt < MAX_ATTEMPTS:
                             retry.append(replace(batch, attempt=batch.attempt + 1))
                         else:
-                            lost = f"lost with its worker {batch.attempt} times: {_error(exc)}"
+                            lost = f"lost with its worker {batch.attempt} times: {error_text(exc)}"
                             yield batch, [Outcome(batch.run_ids[0], "failed", None, lost, 0.0)]
                         continue
                     yield batch, outcomes
@@ -236,9 +267,7 @@ class InlineEngine(Engine):
     def _submit(self, batch: Batch, backend: str) -> Any:
         future: cf.Future[list[Outcome]] = cf.Future()
         try:
-            outcomes = simulate_members(
-                batch.run_ids, batch.tomls, backend, single_thread=False, controller=self.controller
-            )
+            outcomes = self.work(batch, backend, self.controller, False)
             future.set_result(outcomes)
         except Exception as exc:
             future.set_exception(exc)
@@ -298,14 +327,10 @@ class LocalEngine(Engine):
 
     def _submit(self, batch: Batch, backend: str) -> Any:
         try:
-            return self.pool.submit(
-                simulate_members, batch.run_ids, batch.tomls, backend, controller=self.controller
-            )
+            return self.pool.submit(self.work, batch, backend, self.controller, True)
         except cf.BrokenExecutor:
             self._lost(cf.BrokenExecutor())
-            return self.pool.submit(
-                simulate_members, batch.run_ids, batch.tomls, backend, controller=self.controller
-            )
+            return self.pool.submit(self.work, batch, backend, self.controller, True)
 
     def _wait(self, futures: list[Any]) -> set[Any]:
         return set(cf.wait(futures, return_when=cf.FIRST_COMPLETED).done)
@@ -349,10 +374,7 @@ class DaskEngine(Engine):
         self.slots = 2 * self.workers
 
     def _submit(self, batch: Batch, backend: str) -> Any:
-        return self.client.submit(
-            simulate_members, batch.run_ids, batch.tomls, backend, controller=self.controller,
-            pure=False,
-        )  # fmt: skip
+        return self.client.submit(self.work, batch, backend, self.controller, True, pure=False)
 
     def _wait(self, futures: list[Any]) -> set[Any]:
         return set(self._wait_any(futures, return_when="FIRST_COMPLETED").done)

@@ -49,6 +49,7 @@ __all__ = [
     "draw_run",
     "load_sweep",
     "read_sweep",
+    "read_sweep_data",
     "run_id",
 ]
 
@@ -186,6 +187,12 @@ def _read_file(path: Path) -> tuple[SweepFile, str]:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError([f"error: {source}: not valid TOML: {exc}"]) from None
+    return _validate_file(data, source), text
+
+
+def _validate_file(data: dict[str, Any], source: str) -> SweepFile:
+    """The sweep file's table ``data`` validated; problems name ``source``."""
+    data = dict(data)
     for err in ("grid", "random", "obstacles"):
         if isinstance(data.get(err), dict) and not data[err]:
             del data[err]  # an empty table means "none"
@@ -218,7 +225,7 @@ def _read_file(path: Path) -> tuple[SweepFile, str]:
         lines.append(f"error: {source}: grid: must give at most {MAX_RUNS} runs (got {runs})")
     if lines:
         raise ScenarioError(lines)
-    return sweep, text
+    return sweep
 
 
 def _drawn_by_route(key: str, route: RouteField) -> bool:
@@ -315,6 +322,21 @@ def read_sweep(path: str | Path, *, base_override: Scenario | None = None) -> Sw
     :func:`load_sweep`), without drawing a run."""
     path = Path(path)
     sweep, text = _read_file(path)
+    return _sweep_base(sweep, path, text, base_override)
+
+
+def read_sweep_data(data: Mapping[str, Any], source: str | Path) -> SweepBase:
+    """:func:`read_sweep` of a sweep file's table ``data`` given in memory (a study that
+    writes sweeps of its own, such as the suite); ``source`` names it in error lines and
+    anchors a relative ``base`` path."""
+    path = Path(source)
+    sweep = _validate_file(dict(data), str(path))
+    return _sweep_base(sweep, path, "", None)
+
+
+def _sweep_base(
+    sweep: SweepFile, path: Path, text: str, base_override: Scenario | None
+) -> SweepBase:
     source = str(path)
     name = sweep.name or re.sub(r"[^a-z0-9-]+", "-", path.stem.lower()).strip("-") or "sweep"
     base = base_override or load_scenario(_base_path(sweep.base, path))

@@ -63,7 +63,8 @@ class Outcome:
     """What one run gave: ``status`` ``done`` (with ``metrics``) or ``failed`` (with
     ``error``); ``wall_time_s`` s of simulation (a batch's time shared by its members);
     ``provenance`` keyed by :data:`~uavform.results.provenance.PROVENANCE_KEYS`
-    (``None``: unknown)."""
+    (``None``: unknown); ``assessment`` what a study of its own judged of the run (the
+    suite's, JSON-able; ``None`` for a sweep, whose store does not keep it)."""
 
     run_id: str
     status: str
@@ -71,6 +72,7 @@ class Outcome:
     error: str | None
     wall_time_s: float
     provenance: dict[str, Any] | None = None
+    assessment: dict[str, Any] | None = None
 
 
 def _metric_type(key: str) -> str:

@@ -1,0 +1,118 @@
+"""What a worker does with a batch of suite runs: simulate, judge, and diagnose the failures.
+
+Contract: :func:`suite_work` is the suite's :data:`~uavform.sweep.engines.Work` — every engine
+(this process, local processes, Dask) runs it on the same batches, so results do not depend
+on where they ran. It simulates the batch's scenarios with the entrant's controller, judges
+each run with :func:`~uavform.suite.forensics.assess` under the batch's
+:class:`~uavform.suite.forensics.Limits` (``Batch.context``) and returns one
+:class:`~uavform.sweep.store.Outcome` per member with its assessment. The measures come from
+every sample whatever is recorded; on the compiled path the batch records every
+:data:`RESOLUTION` s only, and the runs that fail are simulated again with every sample, so
+that each cause is told from exact samples. A batch that raises is run member by member, so
+one bad run is ``failed`` and the others ``done``.
+"""
+
+from __future__ import annotations
+
+import time
+import tomllib
+from collections.abc import Sequence
+
+from uavform.config.batch import BatchParams
+from uavform.config.scenario import Scenario
+from uavform.controllers.loader import ControllerSpec
+from uavform.engine.loop import compiled_batch, simulate_batch
+from uavform.results.run import Run
+from uavform.suite.forensics import Limits, assess
+from uavform.sweep.engines import Batch, error_text, failed_outcome, one_thread
+from uavform.sweep.store import Outcome
+
+__all__ = ["RESOLUTION", "simulate_assessed", "suite_work"]
+
+#: Time between recorded samples on the compiled path, s (``time_to_pass`` of a successful
+#: run is known to it).
+RESOLUTION = 0.05
+
+
+def _simulate(
+    scenarios: Sequence[Scenario], backend: str, controller: ControllerSpec | None, every: int
+) -> list[Run]:
+    made = None if controller is None else controller.make()
+    return simulate_batch(
+        scenarios,
+        backend=backend,  # type: ignore[arg-type]
+        controller=made,
+        record_every=every,
+    )
+
+
+def simulate_assessed(
+    scenarios: Sequence[Scenario],
+    limits: Limits,
+    backend: str = "auto",
+    controller: ControllerSpec | None = None,
+) -> list[tuple[Run, dict[str, object]]]:
+    """Simulate ``scenarios`` (one batch) and assess each run: ``(run, assessment as
+    JSON)`` each, in order. A failed run's assessment and run come from every sample."""
+    params = BatchParams.from_scenarios(list(scenarios))
+    compiled = compiled_batch(backend, params, controller is not None)
+    dt = min(sc.simulation.dt for sc in scenarios)
+    every = max(1, round(RESOLUTION / dt)) if compiled else 1
+    runs = _simulate(scenarios, backend, controller, every)
+    judged = [assess(run, limits) for run in runs]
+    again = [i for i, a in enumerate(judged) if not a.success and every > 1]
+    if again:
+        exact = _simulate([scenarios[i] for i in again], backend, controller, 1)
+        for i, run in zip(again, exact, strict=True):
+            runs[i], judged[i] = run, assess(run, limits)
+    return [(run, a.to_json()) for run, a in zip(runs, judged, strict=True)]
+
+
+def _outcomes(
+    run_ids: Sequence[str],
+    scenarios: Sequence[Scenario],
+    limits: Limits,
+    backend: str,
+    controller: ControllerSpec | None,
+) -> list[Outcome]:
+    t0 = time.perf_counter()
+    results = simulate_assessed(scenarios, limits, backend, controller)
+    wall = (time.perf_counter() - t0) / len(results)
+    return [
+        Outcome(i, "done", run.metrics(), None, wall, run.provenance, assessment)
+        for i, (run, assessment) in zip(run_ids, results, strict=True)
+    ]
+
+
+def suite_work(
+    batch: Batch, backend: str, controller: ControllerSpec | None, single_thread: bool
+) -> list[Outcome]:
+    """Simulate and assess one batch of suite runs (``batch.context``: their
+    :class:`~uavform.suite.forensics.Limits`); one outcome per member, in order."""
+    if single_thread:
+        one_thread()
+    limits: Limits = batch.context
+    outcomes: dict[str, Outcome] = {}
+    ids: list[str] = []
+    scenarios: list[Scenario] = []
+    for run_id, text in zip(batch.run_ids, batch.tomls, strict=True):
+        try:
+            scenarios.append(Scenario.model_validate(tomllib.loads(text)))
+            ids.append(run_id)
+        except Exception as exc:
+            outcomes[run_id] = failed_outcome(run_id, exc)
+    if ids:
+        try:
+            outcomes.update(
+                (o.run_id, o) for o in _outcomes(ids, scenarios, limits, backend, controller)
+            )
+        except Exception as batch_exc:
+            if len(ids) == 1:
+                outcomes[ids[0]] = failed_outcome(ids[0], batch_exc)
+            else:  # find the bad member(s): run each alone
+                for run_id, sc in zip(ids, scenarios, strict=True):
+                    try:
+                        outcomes[run_id] = _outcomes([run_id], [sc], limits, backend, controller)[0]
+                    except Exception as exc:
+                        outcomes[run_id] = Outcome(run_id, "failed", None, error_text(exc), 0.0)
+    return [outcomes[i] for i in batch.run_ids]
