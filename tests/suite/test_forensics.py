@@ -386,3 +386,25 @@ def test_causes_and_criteria_order() -> None:
 def test_limits_are_validated(kwargs: dict[str, Any], field: str) -> None:
     with pytest.raises(ValueError, match=field):
         Limits(**kwargs)
+
+
+def test_a_uav_stuck_behind_a_wall_is_a_deadlock_of_that_uav() -> None:
+    """The suite's passage family, level 2 (a gate half the V's width), first draw: the V
+    re-forms before the rear UAVs are through, and they stay behind the wall while the rest
+    fly on. The UAV named must end short of the wall's face, and the others past it."""
+    from uavform.suite.definition import load_definition
+    from uavform.suite.forensics import course_progress
+    from uavform.suite.plan import level_scenarios
+
+    definition = load_definition()
+    family = definition.families["passage"]
+    (_, sc), *_ = level_scenarios(family, 2, 1)
+    run = uavform.simulate(sc)
+    a = assess(run, Limits(goal=family.goal))
+    assert "deadlock" in a.causes
+    uav = a.details["deadlock"]["uav"]
+    assert uav is not None
+    face = min(min(p[0] for p in o.points) for o in sc.obstacles) - sc.obstacles[0].thickness / 2
+    final = course_progress(run)[-1]
+    assert final[uav] < face
+    assert (final >= family.goal).sum() >= 1

@@ -12,11 +12,13 @@ time first, ``(S, N, 3)`` for ``S`` recorded samples of ``N`` UAVs.
 
 Details (severity): contact ``uav``, ``obstacle`` (index into ``scenario.obstacles``), ``t``,
 ``depth`` (depth); separation ``pair``, ``t``, ``min_separation``, ``t_min`` (d_col − min);
-infeasible ``samples``, ``t`` (samples); stall ``uav``, ``t``, ``duration`` (duration);
-deadlock ``t``, ``progress``, ``goal`` (goal − progress); oscillation ``chattering_switches``,
-``mode_switches``, ``t`` (chattering switches); speed ``uav``, ``t``, ``speed``, ``bound``,
-``t_first`` (relative violation); late ``progress``, ``goal`` (goal − progress). A time is
-``None`` when no recorded sample shows the event (it fell between recorded samples).
+infeasible ``samples``, ``t`` (samples); stall ``uav``, ``t``, ``duration`` (duration); deadlock
+``t``, ``uav`` (``None``: the formation's centre stopped; else the UAV that stopped short of the
+goal while the others flew on), ``progress``, ``goal`` (goal − progress); oscillation
+``chattering_switches``, ``mode_switches``, ``t`` (chattering switches); speed ``uav``, ``t``,
+``speed``, ``bound``, ``t_first`` (relative violation); late ``progress``, ``goal`` (goal −
+progress). A time is ``None`` when no recorded sample shows the event (it fell between recorded
+samples).
 """
 
 from __future__ import annotations
@@ -64,7 +66,7 @@ CAUSES: dict[str, str] = {
     "separation": "two UAVs came within d_col of each other",
     "infeasible": "the controller reported its command infeasible (cbf_failed, infeasible)",
     "stall": "a UAV short of the goal was stalled (repulsion cancelling tracking) for ≥ 0.5 s",
-    "deadlock": "the formation centre stopped short of the goal for a whole window",
+    "deadlock": "the formation, or a UAV of it, stopped making progress short of the goal",
     "oscillation": "the formation mode chattered (switches < 0.5 s apart)",
     "speed": "a UAV flew outside [v_min, v_max]",
     "late": "short of the goal at the end, though neither stalled nor stopped",
@@ -80,8 +82,9 @@ class Limits:
 
     ``goal`` m: the distance along the course from the leader's start that every UAV must
     pass; ``chatter_max``: the most chattering switches allowed; ``deadlock_window`` s and
-    ``deadlock_fraction``: the formation has stopped when, over a window of that length, its
-    centre advances less than ``deadlock_fraction · v_ref · deadlock_window``.
+    ``deadlock_fraction``: the formation (its centre, or a UAV short of the goal) has stopped
+    when, over a window of that length, it advances less than
+    ``deadlock_fraction · v_ref · deadlock_window``.
     Raises ``ValueError`` naming the field on a bad value.
     """
 
@@ -328,13 +331,11 @@ def _stall(run: Run, short: Mask) -> tuple[dict[str, Any], float] | None:
     return {"uav": best[1], "t": _time(run, best[2]), "duration": duration}, duration
 
 
-def _deadlock(run: Run, limits: Limits, counted: Mask) -> int | None:
+def _stopped(run: Run, limits: Limits, prog: Array) -> int | None:
     """The first recorded sample that starts a window of ``deadlock_window`` over which the
-    centre of the ``counted`` UAVs advances less than ``deadlock_fraction · v_ref`` times the
-    window's length, ending before the centre first reaches the goal; ``None``: none."""
+    progress ``prog`` m ``(S,)`` advances less than ``deadlock_fraction · v_ref`` times the
+    window's length, ending before ``prog`` first reaches the goal; ``None``: none."""
     sc = run.scenario
-    centre = run.position[:, counted].mean(axis=1)[:, None, :]
-    prog = course_progress(run, centre)[:, 0]
     width = max(1, round(limits.deadlock_window / sc.simulation.dt))
     end = np.searchsorted(run.step, run.step + width)  # first recorded sample a window on
     reached = _first(prog >= limits.goal)
@@ -343,6 +344,26 @@ def _deadlock(run: Run, limits: Limits, counted: Mask) -> int | None:
     e = np.minimum(end, len(run.t) - 1)
     slow = sc.leader.speed_ref * limits.deadlock_fraction * (run.t[e] - run.t)
     return _first(ok & (prog[e] - prog < slow))
+
+
+def _deadlock(
+    run: Run, limits: Limits, counted: Mask, short: Mask
+) -> tuple[int, int | None] | None:
+    """Where the formation stopped making progress: ``(k, None)`` when the centre of the
+    ``counted`` UAVs stopped first (see :func:`_stopped`), ``(k, uav)`` when a UAV of
+    ``short`` ``(N,)`` (short of the goal at the end) did — stuck behind an obstacle while
+    the rest fly on; the earliest of these; ``None``: none stopped."""
+    centre = run.position[:, counted].mean(axis=1)[:, None, :]
+    found: list[tuple[int, int | None]] = []
+    k = _stopped(run, limits, course_progress(run, centre)[:, 0])
+    if k is not None:
+        found.append((k, None))
+    along = course_progress(run)
+    for i in np.flatnonzero(short):
+        k = _stopped(run, limits, along[:, i])
+        if k is not None:
+            found.append((k, int(i)))
+    return min(found, key=lambda f: (f[0], f[1] is not None)) if found else None
 
 
 def _oscillation(run: Run, m: dict[str, Any]) -> tuple[dict[str, Any], float]:
@@ -425,10 +446,13 @@ def assess(run: Run, limits: Limits) -> Assessment:
         stall = _stall(run, short)
         if stall is not None:
             found["stall"] = stall
-        k_stop = _deadlock(run, limits, counted)
-        if k_stop is not None:
-            found["deadlock"] = {"t": _time(run, k_stop), **shortfall}, limits.goal - final
-        if stall is None and k_stop is None:
+        stop = _deadlock(run, limits, counted, short)
+        if stop is not None:
+            found["deadlock"] = (
+                {"t": _time(run, stop[0]), "uav": stop[1], **shortfall},
+                limits.goal - final,
+            )
+        if stall is None and stop is None:
             found["late"] = shortfall, limits.goal - final
     if not passed["steady"]:
         found["oscillation"] = _oscillation(run, m)
