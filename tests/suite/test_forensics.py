@@ -408,3 +408,24 @@ def test_a_uav_stuck_behind_a_wall_is_a_deadlock_of_that_uav() -> None:
     final = course_progress(run)[-1]
     assert final[uav] < face
     assert (final >= family.goal).sum() >= 1
+
+
+def test_a_uav_on_a_delayed_view_is_no_stall() -> None:
+    """Under a 0.5 s link delay (the robustness family's delay level 3) the commands look
+    balanced against the true state's tracking term, but the controller's own stall measure,
+    from what it saw, counts none: no stall is labelled, whatever else failed."""
+    from uavform.suite.definition import load_definition
+    from uavform.suite.plan import level_scenarios
+
+    family = load_definition().families["robustness"]
+    level = next(
+        i
+        for i, lv in enumerate(family.levels)
+        if lv.difficulty["kind"] == "delay" and lv.difficulty["value"] == 0.5
+    )
+    (_, sc), *_ = level_scenarios(family, level, 1)
+    run = uavform.simulate(sc, backend="numpy")
+    a = assess(run, Limits(goal=family.goal))
+    assert run.metrics()["stalls"] == 0
+    assert "stall" not in a.causes
+    assert not a.success

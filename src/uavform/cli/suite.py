@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 from rich.console import Console
@@ -22,6 +24,10 @@ from uavform.config.scenario import ScenarioError
 from uavform.controllers.loader import ControllerSpec
 from uavform.suite.definition import TIERS, Definition, load_definition
 from uavform.sweep.store import StoreError
+
+if TYPE_CHECKING:
+    from uavform.suite.plan import Entrant
+    from uavform.suite.runner import SuiteTally
 
 __all__ = ["suite", "suite_report"]
 
@@ -85,7 +91,7 @@ def _say(console: Console, text: str) -> None:
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="Worker processes [default: the number of cores].")  # fmt: skip
 @click.option("--address", metavar="tcp://HOST:PORT", help="A running Dask scheduler.")
-@click.option("--batch-size", type=click.IntRange(min=1), default=32, show_default=True,
+@click.option("--batch-size", type=click.IntRange(min=1), default=64, show_default=True,
               help="Runs simulated together by one worker call.")  # fmt: skip
 @click.option("--backend", type=click.Choice(["auto", "numpy", "numba"]), default="auto",
               show_default=True, help="Compute kernels.")  # fmt: skip
@@ -109,7 +115,7 @@ def suite(
 ) -> None:
     """Fly the benchmark suite (docs/suite.md) and write the leaderboard, figures and the
     worst run of every cause of failure into --out."""
-    from uavform.suite.plan import entrants_from, plan_tasks
+    from uavform.suite.plan import entrants_from
     from uavform.suite.report import write_board
     from uavform.suite.runner import run_suite
     from uavform.suite.store import DB_NAME, SuiteStore
@@ -126,8 +132,6 @@ def suite(
         _search(definition, search_family, entrants, out, engine, workers, address, backend)
         return
     t0 = time.perf_counter()
-    _say(console, f"drawing the {tier} tier's tasks …")
-    tasks = plan_tasks(definition, tier, chosen)
     n_workers = workers or os.cpu_count() or 1
     with _engine(engine, n_workers, address) as eng:
         out.mkdir(parents=True, exist_ok=True)
@@ -137,7 +141,7 @@ def suite(
             raise ScenarioError([f"error: --out: {exc}"]) from None
         with store:
             try:
-                tallies = run_suite(definition, tier, tasks, entrants, store, eng,
+                tallies = run_suite(definition, tier, entrants, store, eng, families=chosen,
                                     batch_size=batch_size, backend=backend,
                                     progress=_progress(console))  # fmt: skip
             except StoreError as exc:
@@ -161,12 +165,12 @@ def suite(
     )
 
 
-def _progress(console: Console):  # type: ignore[no-untyped-def]
+def _progress(console: Console) -> Callable[[SuiteTally], None] | None:
     """A one-line progress report per batch, on a terminal only."""
     if not console.is_terminal:
         return None
 
-    def show(t) -> None:  # type: ignore[no-untyped-def]
+    def show(t: SuiteTally) -> None:
         console.print(f"\r{t.entrant}: {t.finished}/{t.total} (success {t.success} of "
                       f"{t.done})", end="", highlight=False)  # fmt: skip
         if t.finished == t.total:
@@ -178,7 +182,7 @@ def _progress(console: Console):  # type: ignore[no-untyped-def]
 def _search(
     definition: Definition,
     family: str,
-    entrants: list,  # type: ignore[type-arg]
+    entrants: list[Entrant],
     out: Path,
     engine: str,
     workers: int | None,

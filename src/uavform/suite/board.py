@@ -133,8 +133,10 @@ def board_markdown(board: Mapping[str, Any], figures: Sequence[str] = ()) -> str
     """``leaderboard.md`` of :func:`board_data`'s ``board``; ``figures`` are file names
     under ``figures/`` to show."""
     names = [e["name"] for e in board["entrants"]]
-    fams = [f["name"] for f in board["families"]]
     total = {(t["entrant"], t["family"]): t for t in board["totals"]}
+    flown = {t["family"] for t in board["totals"] if t["n"] or t["na"] or t["failed"]}
+    families = [f for f in board["families"] if f["name"] in flown]
+    fams = [f["name"] for f in families]
     lines = [
         f"# Leaderboard: {board['suite']} {board['version']}, tier {board['tier']}",
         "",
@@ -162,7 +164,7 @@ def board_markdown(board: Mapping[str, Any], figures: Sequence[str] = ()) -> str
           _num(total[(e, f)]["time_to_pass"])] for e in names for f in fams),
     )  # fmt: skip
     cells = {(c["entrant"], c["family"], c["level"]): c for c in board["cells"]}
-    for fam in board["families"]:
+    for fam in families:
         lines += [f"## {fam['title']} ({fam['name']})", "", fam["why"], ""]
         lines += _table(
             ["level", *names],

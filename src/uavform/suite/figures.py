@@ -45,7 +45,10 @@ def curve_figure(board: Mapping[str, Any], family: str) -> Figure:
         ax.set_ylim(-3, 103)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("success, % of runs")
-    axes[-1].legend(fontsize=8, loc="best")
+    for ax in axes[::-1]:
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8, loc="best")
+            break
     fig.suptitle(f"{fam['title']}: where each entrant breaks down (tier {board['tier']})")
     return fig
 

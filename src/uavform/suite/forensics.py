@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from uavform.model.forces import tracking_term
 from uavform.model.geometry import min_pair_distance
 from uavform.model.routes import Routes
-from uavform.results.accumulator import CHATTER_GAP, stall_samples, stalled
+from uavform.results.accumulator import CHATTER_GAP, STALL_DURATION, stall_samples, stalled
 from uavform.results.run import Run
 from uavform.results.series import (
     LARGE_FORMATION,
@@ -346,6 +346,22 @@ def _stopped(run: Run, limits: Limits, prog: Array) -> int | None:
     return _first(ok & (prog[e] - prog < slow))
 
 
+def _stall_cause(run: Run, m: dict[str, Any], short: Mask) -> tuple[dict[str, Any], float] | None:
+    """The stall cause of a run short of the goal, or ``None``. The run's ``stalls`` measure
+    (every sample, with the tracking term the controller itself reported or computed from
+    what it saw) must count one: a UAV held still by a command that only looks balanced from
+    the true state — under a link delay, its controller acting on a stale view — is no APF
+    local minimum. The details are the longest stall of a UAV of ``short`` in the recorded
+    samples (:func:`_stall`); with ``[disturbances]``, where the view and the truth differ,
+    a stall the measure counted may show in no recorded sample: then they are ``None``."""
+    if not m.get("stalls"):
+        return None
+    found = _stall(run, short)
+    if found is None and run.scenario.disturbances is not None:
+        return {"uav": None, "t": None, "duration": None}, STALL_DURATION
+    return found
+
+
 def _deadlock(
     run: Run, limits: Limits, counted: Mask, short: Mask
 ) -> tuple[int, int | None] | None:
@@ -443,7 +459,7 @@ def assess(run: Run, limits: Limits) -> Assessment:
         short = counted.copy()
         short[counted] = along[-1] < limits.goal
         shortfall = {"progress": final, "goal": float(limits.goal)}
-        stall = _stall(run, short)
+        stall = _stall_cause(run, m, short)
         if stall is not None:
             found["stall"] = stall
         stop = _deadlock(run, limits, counted, short)

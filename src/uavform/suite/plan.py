@@ -1,31 +1,43 @@
-"""The suite expanded into runs: every task of a tier, and the entrants that fly them.
+"""The suite's tasks and the entrants that fly them.
 
-Contract: :func:`plan_tasks` draws the first ``samples`` runs of every level of every family
-(each level a sweep of :mod:`uavform.sweep.spec`, drawn from the family's seed bank with
-:func:`~uavform.sweep.spec.draw_run`, so a larger tier's runs begin with a smaller one's);
-a :class:`Task` is keyed ``family/level/sample``. An :class:`Entrant` is what flies them: a
-built-in variant (its overrides on every scenario) or a user's controller; :meth:`Entrant.fly`
-gives the scenario it flies on a task, or why it cannot (the CBF filter refuses a world of
-boxes: that task is not applicable to it).
+Contract: a task is one draw of one level of one family, keyed ``family/level/sample``
+(:func:`task_keys` lists a tier's). Each level is a sweep of :mod:`uavform.sweep.spec`;
+:func:`draw_task` draws sample ``s`` of a level from child ``s`` of the family's seed bank
+(``SeedSequence(seed).spawn``) with :func:`~uavform.sweep.spec.draw_run`, so a task is the
+same wherever it is drawn, and a larger tier's tasks begin with a smaller one's. The workers
+draw their own tasks (the submitting process only lists keys); :func:`check_levels` validates
+every level's sweep before anything runs. An :class:`Entrant` is what flies them: a built-in
+variant (its overrides on every scenario) or a user's controller; :meth:`Entrant.fly` gives
+the scenario it flies, or why it cannot (the CBF filter refuses a world of boxes: that task is
+not applicable to it).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from uavform.compare.variants import VARIANTS, Variant, parse_variants, user_variant
-from uavform.config.scenario import Scenario, ScenarioError, dump_scenario
+from uavform.config.scenario import Scenario, ScenarioError
 from uavform.controllers.loader import ControllerSpec
 from uavform.suite.definition import Definition, Family
-from uavform.sweep.spec import draw_run, read_sweep_data
+from uavform.sweep.spec import SweepBase, draw_run, read_sweep_data
 
-__all__ = ["Entrant", "Task", "entrants_from", "level_scenarios", "plan_tasks"]
+__all__ = [
+    "Entrant",
+    "Task",
+    "check_levels",
+    "draw_task",
+    "entrants_from",
+    "level_scenarios",
+    "plan_tasks",
+    "task_keys",
+]
 
 
 @dataclass(frozen=True)
@@ -73,13 +85,13 @@ class Entrant:
         """``variant`` (built in) or ``controller`` (a user's)."""
         return "variant" if self.controller is None else "controller"
 
-    def fly(self, task: Task) -> tuple[Scenario | None, str | None]:
-        """``(scenario, None)`` that this entrant flies on ``task``, or ``(None, why)`` when
-        the task is not applicable to it."""
+    def fly(self, scenario: Scenario) -> tuple[Scenario | None, str | None]:
+        """``(scenario, None)`` that this entrant flies on a task's ``scenario``, or
+        ``(None, why)`` when the task is not applicable to it."""
         if not self.overrides:
-            return task.scenario, None
+            return scenario, None
         try:
-            return task.scenario.with_overrides(dict(self.overrides)), None
+            return scenario.with_overrides(dict(self.overrides)), None
         except ScenarioError as exc:
             first = exc.lines[0] if exc.lines else "refused"
             return None, first.split(": ", 2)[-1]
@@ -100,42 +112,61 @@ def entrants_from(variants: str | None, controllers: Sequence[ControllerSpec]) -
     return out
 
 
+def _level_base(family: Family, level: int) -> SweepBase:
+    source = f"<suite>/families/{family.name}.toml (level {level})"
+    return read_sweep_data(family.level_sweep(level, 1), source)
+
+
+def check_levels(definition: Definition, families: Sequence[str] | None = None) -> None:
+    """Validate every level's sweep of ``families`` (``None``: all); raises
+    :class:`~uavform.config.scenario.ScenarioError` naming the family file and level."""
+    for name in definition.families if families is None else families:
+        family = definition.families[name]
+        for level in range(len(family.levels)):
+            _level_base(family, level)
+
+
+def draw_task(
+    family: Family, level: int, sample: int, base: SweepBase | None = None
+) -> tuple[dict[str, Any], Scenario, str]:
+    """Task ``sample`` of ``level`` of ``family``: its drawn ``params``, scenario and resolved
+    TOML. ``base``: the level's validated sweep, when already read. Raises
+    :class:`~uavform.config.scenario.ScenarioError` on a draw the sweep refuses."""
+    base = base if base is not None else _level_base(family, level)
+    child = np.random.SeedSequence(family.seed, spawn_key=(sample,))  # = spawn(n)[sample]
+    spec = draw_run(base, 0, child, index=sample)
+    return spec.params, spec.scenario, spec.toml
+
+
 def level_scenarios(
     family: Family, level: int, samples: int, start: int = 0
 ) -> list[tuple[dict[str, Any], Scenario]]:
-    """Draws ``start … samples − 1`` of ``level`` of ``family``: ``(params, scenario)``
-    each. Raises :class:`~uavform.config.scenario.ScenarioError` on a draw the sweep refuses."""
-    source = f"<suite>/families/{family.name}.toml (level {level})"
-    base = read_sweep_data(family.level_sweep(level, samples), source)
-    children = np.random.SeedSequence(family.seed).spawn(samples)
-    out = []
-    for s in range(start, samples):
-        spec = draw_run(base, 0, children[s], index=s)
-        out.append((spec.params, spec.scenario))
-    return out
+    """Tasks ``start … samples − 1`` of ``level`` of ``family``: ``(params, scenario)`` each."""
+    base = _level_base(family, level)
+    return [draw_task(family, level, s, base)[:2] for s in range(start, samples)]
+
+
+def task_keys(
+    definition: Definition, tier: str, families: Sequence[str] | None = None
+) -> list[tuple[str, int, int]]:
+    """``(family, level, sample)`` of every task of ``tier`` for ``families`` (``None``:
+    all), family by family, level by level, sample by sample."""
+    samples = definition.samples(tier)
+    names = list(definition.families) if families is None else list(families)
+    return [(n, lv, s) for n in names for lv in range(len(definition.families[n].levels))
+            for s in range(samples)]  # fmt: skip
 
 
 def plan_tasks(
-    definition: Definition,
-    tier: str,
-    families: Sequence[str] | None = None,
-    progress: Callable[[int, int], None] | None = None,
+    definition: Definition, tier: str, families: Sequence[str] | None = None
 ) -> list[Task]:
-    """Every task of ``tier`` for ``families`` (``None``: all), family by family, level by
-    level, sample by sample. ``progress(done, total)`` is called after each level."""
-    names = list(definition.families) if families is None else list(families)
-    samples = definition.samples(tier)
-    levels = [(n, i) for n in names for i in range(len(definition.families[n].levels))]
-    tasks: list[Task] = []
-    for done, (name, level) in enumerate(levels, 1):
+    """Every task of ``tier`` for ``families`` drawn in this process (for studies and tests;
+    the suite's workers draw their own)."""
+    out, bases = [], {}
+    for name, level, s in task_keys(definition, tier, families):
         family = definition.families[name]
-        for s, (params, scenario) in enumerate(level_scenarios(family, level, samples)):
-            tasks.append(Task(name, level, s, params, scenario))
-        if progress is not None:
-            progress(done, len(levels))
-    return tasks
-
-
-def scenario_text(scenario: Scenario) -> str:
-    """The resolved TOML of ``scenario`` (what is stored and what the worker reads)."""
-    return dump_scenario(scenario)
+        if (name, level) not in bases:
+            bases[name, level] = _level_base(family, level)
+        params, scenario, _ = draw_task(family, level, s, bases[name, level])
+        out.append(Task(name, level, s, params, scenario))
+    return out

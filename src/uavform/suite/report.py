@@ -70,7 +70,8 @@ def write_board(
     figs = out / "figures"
     figs.mkdir(exist_ok=True)
     written = []
-    for fam in board["families"]:
+    flown = {t["family"] for t in board["totals"] if t["n"]}
+    for fam in (f for f in board["families"] if f["name"] in flown):
         path = figs / f"curve-{fam['name']}.png"
         curve_figure(board, fam["name"]).savefig(path, dpi=110)
         written.append(path)

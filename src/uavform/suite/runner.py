@@ -1,12 +1,12 @@
 """Drive the suite: for every entrant, skip what is settled, feed the rest to an engine, commit
 each batch as it lands.
 
-Contract: :func:`run_suite` is the only writer of the results database. An entrant's tasks
-that it cannot fly are written ``n/a`` first; the rest go in batches that are fixed slices of
-``batch_size`` consecutive tasks of one family (minus those settled), so the same tier gives
-the same batches on every engine and every resume. Each finished batch is written in one
-transaction before the next result is looked at: a kill loses only the batches in flight,
-and a rerun repeats nothing that was written.
+Contract: :func:`run_suite` is the only writer of the results database. An entrant's tasks go
+in batches that are fixed slices of ``batch_size`` consecutive tasks of one family (task order:
+level, then sample; minus those settled), so the same tier gives the same batches on every
+engine and every resume; the workers draw the tasks (:mod:`uavform.suite.worker`). Each
+finished batch is written in one transaction before the next result is looked at: a kill loses
+only the batches in flight, and a rerun repeats nothing that was written.
 """
 
 from __future__ import annotations
@@ -17,23 +17,23 @@ from dataclasses import dataclass
 
 from uavform.suite.definition import Definition, Family
 from uavform.suite.forensics import Limits
-from uavform.suite.plan import Entrant, Task, scenario_text
+from uavform.suite.plan import Entrant, check_levels, task_keys
 from uavform.suite.store import Row, SuiteStore
-from uavform.suite.worker import suite_work
+from uavform.suite.worker import SuiteContext, suite_work
 from uavform.sweep.engines import Batch, Engine
 from uavform.sweep.spec import run_id
 
 __all__ = ["DEFAULT_BATCH_SIZE", "SuiteTally", "limits_of", "run_suite"]
 
 #: Runs simulated together by one worker call.
-DEFAULT_BATCH_SIZE = 32
+DEFAULT_BATCH_SIZE = 64
 
 
 @dataclass
 class SuiteTally:
     """Counts of one entrant's invocation, updated as batches land (read by the progress
-    bar): ``total`` tasks, ``skipped`` (settled before), ``na`` (not applicable, written
-    now), ``done``, ``failed`` (raised) and ``success``."""
+    bar): ``total`` tasks, ``skipped`` (settled before), ``na`` (not applicable), ``done``,
+    ``failed`` (raised) and ``success``."""
 
     entrant: str
     total: int
@@ -60,48 +60,55 @@ def limits_of(definition: Definition, family: Family) -> Limits:
 
 
 def _batches(
-    definition: Definition, tier: str, tasks: Sequence[tuple[Task, str]], batch_size: int
+    definition: Definition,
+    tier: str,
+    keys: Sequence[tuple[str, int, int]],
+    entrant: Entrant,
+    batch_size: int,
 ) -> list[Batch]:
     """Fixed slices of ``batch_size`` consecutive tasks of each family in ``tier`` (task
-    order: level, then sample), of the ``(task, toml)`` pairs to run."""
+    order: level, then sample), of the task ``keys`` to run."""
     samples = definition.samples(tier)
-    slices: dict[tuple[str, int], list[tuple[Task, str]]] = {}
-    for task, toml in tasks:
-        position = task.level * samples + task.sample
-        slices.setdefault((task.family, position // batch_size), []).append((task, toml))
-    out: list[Batch] = []
-    for (family, _), members in slices.items():
-        out.append(
-            Batch(
-                len(out),
-                tuple(t.key for t, _ in members),
-                tuple(toml for _, toml in members),
-                context=limits_of(definition, definition.families[family]),
-            )
+    slices: dict[tuple[str, int], list[str]] = {}
+    for family, level, sample in keys:
+        position = level * samples + sample
+        slices.setdefault((family, position // batch_size), []).append(f"{family}/{level}/{sample}")
+    contexts = {
+        name: SuiteContext(
+            definition.families[name], limits_of(definition, definition.families[name]), entrant
         )
-    return out
+        for name in {k[0] for k in keys}
+    }
+    return [
+        Batch(i, tuple(members), ("",) * len(members), context=contexts[family])
+        for i, ((family, _), members) in enumerate(slices.items())
+    ]
 
 
 def run_suite(
     definition: Definition,
     tier: str,
-    tasks: Sequence[Task],
     entrants: Sequence[Entrant],
     store: SuiteStore,
     engine: Engine,
     *,
+    families: Sequence[str] | None = None,
     batch_size: int = DEFAULT_BATCH_SIZE,
     backend: str = "auto",
     progress: Callable[[SuiteTally], None] | None = None,
 ) -> list[SuiteTally]:
-    """Fly every task of ``tasks`` not yet settled in ``store`` with every entrant, on
-    ``engine``; one :class:`SuiteTally` per entrant. ``progress(tally)`` is called at each
-    entrant's start and after every batch written."""
+    """Fly every task of ``tier`` (of ``families``; ``None``: all) not yet settled in
+    ``store`` with every entrant, on ``engine``; one :class:`SuiteTally` per entrant.
+    ``progress(tally)`` is called at each entrant's start and after every batch written.
+    Raises :class:`~uavform.config.scenario.ScenarioError` for a level whose sweep is
+    invalid, before anything runs."""
+    check_levels(definition, families)
+    keys = task_keys(definition, tier, families)
     store.set_meta("last_tier", tier)
     tallies = []
     for entrant in entrants:
         store.register(entrant)
-        tallies.append(_fly(definition, tier, tasks, entrant, store, engine, batch_size,
+        tallies.append(_fly(definition, tier, keys, entrant, store, engine, batch_size,
                             backend, progress))  # fmt: skip
     return tallies
 
@@ -109,7 +116,7 @@ def run_suite(
 def _fly(
     definition: Definition,
     tier: str,
-    tasks: Sequence[Task],
+    keys: Sequence[tuple[str, int, int]],
     entrant: Entrant,
     store: SuiteStore,
     engine: Engine,
@@ -119,35 +126,26 @@ def _fly(
 ) -> SuiteTally:
     t0 = time.perf_counter()
     settled = store.settled(entrant.name)
-    todo = [t for t in tasks if (t.family, t.level, t.sample) not in settled]
-    tally = SuiteTally(entrant.name, len(tasks), len(tasks) - len(todo))
-    by_key: dict[str, tuple[Task, str]] = {}
-    na_rows = []
-    for task in todo:
-        scenario, why = entrant.fly(task)
-        if scenario is None:
-            na_rows.append(Row(entrant.name, task.family, task.level, task.sample, "",
-                               "n/a", task.params, None, error=why))  # fmt: skip
-            continue
-        toml = scenario_text(scenario)
-        by_key[task.key] = (task, toml)
-    store.record(na_rows)
-    tally.na = len(na_rows)
+    todo = [k for k in keys if k not in settled]
+    tally = SuiteTally(entrant.name, len(keys), len(keys) - len(todo))
     session = store.start_session(tier, entrant.name, engine.name, getattr(engine, "workers", None))
     if progress is not None:
         progress(tally)
     try:
-        batches = _batches(definition, tier, list(by_key.values()), batch_size)
+        batches = _batches(definition, tier, todo, entrant, batch_size)
         for _, outcomes in engine.run(batches, backend, entrant.controller, work=suite_work):
             rows = []
             for o in outcomes:
-                task, toml = by_key[o.run_id]
-                rows.append(Row(entrant.name, task.family, task.level, task.sample,
-                                run_id(toml), o.status, task.params, toml, o.metrics,
-                                o.assessment, o.error, o.wall_time_s, o.provenance))  # fmt: skip
+                family, level, sample = o.run_id.split("/")
+                rows.append(Row(entrant.name, family, int(level), int(sample),
+                                "" if o.scenario is None else run_id(o.scenario), o.status,
+                                o.params or {}, o.scenario, o.metrics, o.assessment, o.error,
+                                o.wall_time_s, o.provenance))  # fmt: skip
                 if o.status == "done":
                     tally.done += 1
                     tally.success += bool(o.assessment and o.assessment.get("success"))
+                elif o.status == "n/a":
+                    tally.na += 1
                 else:
                     tally.failed += 1
             store.record(rows)

@@ -28,7 +28,7 @@ from uavform.suite.definition import Definition, Family, merged
 from uavform.suite.figures import envelope_figure
 from uavform.suite.plan import Entrant, Task
 from uavform.suite.runner import limits_of
-from uavform.suite.worker import suite_work
+from uavform.suite.worker import scenario_work
 from uavform.sweep.engines import Batch, Engine
 from uavform.sweep.spec import draw_run, read_sweep_data
 
@@ -96,7 +96,7 @@ def _fly(
 ) -> list[dict[str, Any]]:
     """Fly ``entrant`` on one run per point (bank indices from ``start``)."""
     tasks = [candidate(family, p, start + i) for i, p in enumerate(points)]
-    flown = [(t, entrant.fly(t)[0]) for t in tasks]
+    flown = [(t, entrant.fly(t.scenario)[0]) for t in tasks]
     todo = [(i, t, sc) for i, (t, sc) in enumerate(flown) if sc is not None]
     limits = limits_of(definition, family)
     batches = [
@@ -105,7 +105,7 @@ def _fly(
         for b, b0 in enumerate(range(0, len(todo), 32))
     ]  # fmt: skip
     results: dict[int, dict[str, Any]] = {}
-    for _, outcomes in engine.run(batches, backend, entrant.controller, work=suite_work):
+    for _, outcomes in engine.run(batches, backend, entrant.controller, work=scenario_work):
         for o in outcomes:
             i = int(o.run_id)
             if o.status != "done" or o.metrics is None or o.assessment is None:

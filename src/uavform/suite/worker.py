@@ -1,15 +1,19 @@
-"""What a worker does with a batch of suite runs: simulate, judge, and diagnose the failures.
+"""What a worker does with a batch of suite runs: draw, simulate, judge, and diagnose the
+failures.
 
 Contract: :func:`suite_work` is the suite's :data:`~uavform.sweep.engines.Work` — every engine
-(this process, local processes, Dask) runs it on the same batches, so results do not depend
-on where they ran. It simulates the batch's scenarios with the entrant's controller, judges
-each run with :func:`~uavform.suite.forensics.assess` under the batch's
-:class:`~uavform.suite.forensics.Limits` (``Batch.context``) and returns one
-:class:`~uavform.sweep.store.Outcome` per member with its assessment. The measures come from
-every sample whatever is recorded; on the compiled path the batch records every
-:data:`RESOLUTION` s only, and the runs that fail are simulated again with every sample, so
-that each cause is told from exact samples. A batch that raises is run member by member, so
-one bad run is ``failed`` and the others ``done``.
+(this process, local processes, Dask) runs it on the same batches, so results do not depend on
+where they ran. A batch's ids are task keys ``family/level/sample`` and its context a
+:class:`SuiteContext`: the worker draws each task (:func:`~uavform.suite.plan.draw_task`),
+applies the entrant's overrides (a task they refuse is ``n/a``), simulates the batch with the
+entrant's controller, judges each run with :func:`~uavform.suite.forensics.assess` and returns
+one :class:`~uavform.sweep.store.Outcome` per member with its assessment, scenario TOML and
+drawn parameters. :func:`scenario_work` does the same for batches of given scenario TOML
+(context: the :class:`~uavform.suite.forensics.Limits`; the worst-case search). The measures
+come from every sample whatever is recorded; on the compiled path the batch records every
+:data:`RESOLUTION` s only, and the runs that fail are simulated again with every sample, so that
+each cause is told from exact samples. A batch that raises is run member by member, so one bad
+run is ``failed`` and the others ``done``.
 """
 
 from __future__ import annotations
@@ -17,21 +21,36 @@ from __future__ import annotations
 import time
 import tomllib
 from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
 
 from uavform.config.batch import BatchParams
-from uavform.config.scenario import Scenario
+from uavform.config.scenario import Scenario, dump_scenario
 from uavform.controllers.loader import ControllerSpec
 from uavform.engine.loop import compiled_batch, simulate_batch
 from uavform.results.run import Run
+from uavform.suite.definition import Family
 from uavform.suite.forensics import Limits, assess
+from uavform.suite.plan import Entrant, draw_task
 from uavform.sweep.engines import Batch, error_text, failed_outcome, one_thread
 from uavform.sweep.store import Outcome
 
-__all__ = ["RESOLUTION", "simulate_assessed", "suite_work"]
+__all__ = ["RESOLUTION", "SuiteContext", "scenario_work", "simulate_assessed", "suite_work"]
 
 #: Time between recorded samples on the compiled path, s (``time_to_pass`` of a successful
 #: run is known to it).
 RESOLUTION = 0.05
+
+
+@dataclass(frozen=True)
+class SuiteContext:
+    """What a worker needs beside a batch's task keys: the ``family`` (its levels' sweeps),
+    the criteria's ``limits`` and the ``entrant`` (its overrides; its controller travels
+    with the batch)."""
+
+    family: Family
+    limits: Limits
+    entrant: Entrant
 
 
 def _simulate(
@@ -84,14 +103,73 @@ def _outcomes(
     ]
 
 
+def _simulated(
+    ids: Sequence[str],
+    scenarios: Sequence[Scenario],
+    limits: Limits,
+    backend: str,
+    controller: ControllerSpec | None,
+) -> dict[str, Outcome]:
+    """Outcomes of ``scenarios``; when the batch raises, each member alone (so one bad run
+    is ``failed`` and the others ``done``)."""
+    if not ids:
+        return {}
+    try:
+        return {o.run_id: o for o in _outcomes(ids, scenarios, limits, backend, controller)}
+    except Exception as batch_exc:
+        if len(ids) == 1:
+            return {ids[0]: failed_outcome(ids[0], batch_exc)}
+        out = {}
+        for run_id, sc in zip(ids, scenarios, strict=True):
+            try:
+                out[run_id] = _outcomes([run_id], [sc], limits, backend, controller)[0]
+            except Exception as exc:
+                out[run_id] = Outcome(run_id, "failed", None, error_text(exc), 0.0)
+        return out
+
+
 def suite_work(
     batch: Batch, backend: str, controller: ControllerSpec | None, single_thread: bool
 ) -> list[Outcome]:
-    """Simulate and assess one batch of suite runs (``batch.context``: their
+    """Draw, simulate and assess one batch of suite tasks (ids ``family/level/sample``,
+    ``batch.context`` a :class:`SuiteContext`); one outcome per member, in order."""
+    if single_thread:
+        one_thread()
+    ctx: SuiteContext = batch.context
+    drawn: dict[str, tuple[dict[str, Any], str]] = {}
+    outcomes: dict[str, Outcome] = {}
+    ids: list[str] = []
+    scenarios: list[Scenario] = []
+    for key in batch.run_ids:
+        _, level, sample = key.split("/")
+        try:
+            params, scenario, toml = draw_task(ctx.family, int(level), int(sample))
+            flown, why = ctx.entrant.fly(scenario)
+        except Exception as exc:
+            outcomes[key] = failed_outcome(key, exc)
+            continue
+        if flown is None:
+            outcomes[key] = Outcome(key, "n/a", None, why, 0.0, params=params)
+            continue
+        drawn[key] = (params, toml if flown is scenario else dump_scenario(flown))
+        ids.append(key)
+        scenarios.append(flown)
+    outcomes.update(_simulated(ids, scenarios, ctx.limits, backend, controller))
+    return [
+        replace(outcomes[k], scenario=drawn[k][1], params=drawn[k][0])
+        if k in drawn
+        else outcomes[k]
+        for k in batch.run_ids
+    ]
+
+
+def scenario_work(
+    batch: Batch, backend: str, controller: ControllerSpec | None, single_thread: bool
+) -> list[Outcome]:
+    """Simulate and assess one batch of given scenario TOML (``batch.context``: their
     :class:`~uavform.suite.forensics.Limits`); one outcome per member, in order."""
     if single_thread:
         one_thread()
-    limits: Limits = batch.context
     outcomes: dict[str, Outcome] = {}
     ids: list[str] = []
     scenarios: list[Scenario] = []
@@ -101,18 +179,5 @@ def suite_work(
             ids.append(run_id)
         except Exception as exc:
             outcomes[run_id] = failed_outcome(run_id, exc)
-    if ids:
-        try:
-            outcomes.update(
-                (o.run_id, o) for o in _outcomes(ids, scenarios, limits, backend, controller)
-            )
-        except Exception as batch_exc:
-            if len(ids) == 1:
-                outcomes[ids[0]] = failed_outcome(ids[0], batch_exc)
-            else:  # find the bad member(s): run each alone
-                for run_id, sc in zip(ids, scenarios, strict=True):
-                    try:
-                        outcomes[run_id] = _outcomes([run_id], [sc], limits, backend, controller)[0]
-                    except Exception as exc:
-                        outcomes[run_id] = Outcome(run_id, "failed", None, error_text(exc), 0.0)
+    outcomes.update(_simulated(ids, scenarios, batch.context, backend, controller))
     return [outcomes[i] for i in batch.run_ids]

@@ -63,8 +63,9 @@ class Outcome:
     """What one run gave: ``status`` ``done`` (with ``metrics``) or ``failed`` (with
     ``error``); ``wall_time_s`` s of simulation (a batch's time shared by its members);
     ``provenance`` keyed by :data:`~uavform.results.provenance.PROVENANCE_KEYS`
-    (``None``: unknown); ``assessment`` what a study of its own judged of the run (the
-    suite's, JSON-able; ``None`` for a sweep, whose store does not keep it)."""
+    (``None``: unknown). A study of its own (the suite) also fills ``assessment`` (what it
+    judged of the run, JSON-able), ``scenario`` (the resolved TOML its worker drew) and
+    ``params`` (the drawn parameters); a sweep leaves them ``None``."""
 
     run_id: str
     status: str
@@ -73,6 +74,8 @@ class Outcome:
     wall_time_s: float
     provenance: dict[str, Any] | None = None
     assessment: dict[str, Any] | None = None
+    scenario: str | None = None
+    params: dict[str, Any] | None = None
 
 
 def _metric_type(key: str) -> str:
