@@ -61,13 +61,15 @@ class Task:
 class Entrant:
     """What flies the suite: ``name`` (on the board), a one-line ``summary``, the
     ``overrides`` it applies to every scenario and its ``controller`` (``None``: the
-    built-in one the scenario describes). ``fingerprint`` tells two entrants of one name
-    apart (their overrides, or the controller's source)."""
+    built-in one the scenario describes); ``needs_route``: it flies only tasks on a route
+    (elsewhere it is another entrant's controller). ``fingerprint`` tells two entrants of
+    one name apart (their overrides, or the controller's source)."""
 
     name: str
     summary: str
     overrides: Mapping[str, Any] = field(default_factory=dict)
     controller: ControllerSpec | None = None
+    needs_route: bool = False
 
     @property
     def fingerprint(self) -> str:
@@ -88,6 +90,8 @@ class Entrant:
     def fly(self, scenario: Scenario) -> tuple[Scenario | None, str | None]:
         """``(scenario, None)`` that this entrant flies on a task's ``scenario``, or
         ``(None, why)`` when the task is not applicable to it."""
+        if self.needs_route and scenario.leader.route is None:
+            return None, "needs a [leader] route (on a straight line it is the paper's controller)"
         if not self.overrides:
             return scenario, None
         try:
@@ -98,7 +102,9 @@ class Entrant:
 
 
 def _entrant(variant: Variant) -> Entrant:
-    return Entrant(variant.name, variant.summary, variant.overrides, variant.controller)
+    return Entrant(
+        variant.name, variant.summary, variant.overrides, variant.controller, variant.needs_route
+    )
 
 
 def entrants_from(variants: str | None, controllers: Sequence[ControllerSpec]) -> list[Entrant]:

@@ -2,8 +2,9 @@
 ``failures/``, from its results database; and merge another folder's results into it.
 
 Contract: :func:`write_board` reads ``DIR/results.sqlite`` only, so ``uavform suite-report
-DIR`` redraws exactly what ``uavform suite`` drew; each file is written to a temporary sibling
-and renamed. :func:`merge_results` copies every row of another folder's database of the same
+DIR`` redraws exactly what ``uavform suite`` drew; the two board files are written to a
+temporary sibling and renamed, ``failures/`` is built beside and swapped in whole, the figures
+are saved in place. :func:`merge_results` copies every row of another folder's database of the same
 suite version into this one (an entrant of the same name must have the same fingerprint), so
 that entrants flown at different times, on different machines, share one board.
 """
@@ -97,7 +98,8 @@ def write_board(
 
 def merge_results(out: Path, other: Path) -> int:
     """Copy every results row of the folder (or database) ``other`` into ``out``'s database,
-    with its entrants; returns the rows copied. Raises
+    with its entrants: tasks new here, and tasks done there that raised here (a row done here
+    is kept); returns the rows copied. Raises
     :class:`~uavform.sweep.store.StoreError` when the versions differ or an entrant of one
     name has two fingerprints."""
     source = other / DB_NAME if other.is_dir() else other
@@ -115,6 +117,12 @@ def merge_results(out: Path, other: Path) -> int:
         conn.execute("ATTACH DATABASE ? AS other", (str(source),))
         conn.execute("INSERT OR IGNORE INTO entrants SELECT * FROM other.entrants")
         before = conn.total_changes
-        conn.execute("INSERT OR REPLACE INTO runs SELECT * FROM other.runs")
+        conn.execute("INSERT OR IGNORE INTO runs SELECT * FROM other.runs")
+        # a task done there and not here (it raised here) takes the done row; a done row
+        # here is never replaced
+        conn.execute(
+            "INSERT OR REPLACE INTO runs SELECT o.* FROM other.runs AS o JOIN runs AS r "
+            "USING (entrant, family, level, sample) WHERE r.status != 'done' AND o.status = 'done'"
+        )
         copied = conn.total_changes - before
     return copied

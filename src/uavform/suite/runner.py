@@ -12,7 +12,7 @@ only the batches in flight, and a rerun repeats nothing that was written.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 
 from uavform.suite.definition import Definition, Family
@@ -93,17 +93,21 @@ def run_suite(
     engine: Engine,
     *,
     families: Sequence[str] | None = None,
+    only: Collection[tuple[str, int, int]] | None = None,
     batch_size: int = DEFAULT_BATCH_SIZE,
     backend: str = "auto",
     progress: Callable[[SuiteTally], None] | None = None,
 ) -> list[SuiteTally]:
-    """Fly every task of ``tier`` (of ``families``; ``None``: all) not yet settled in
-    ``store`` with every entrant, on ``engine``; one :class:`SuiteTally` per entrant.
+    """Fly every task of ``tier`` (of ``families``; ``None``: all; and of those, only the
+    ``(family, level, sample)`` in ``only``, when given) not yet settled in ``store`` with
+    every entrant, on ``engine``; one :class:`SuiteTally` per entrant.
     ``progress(tally)`` is called at each entrant's start and after every batch written.
     Raises :class:`~uavform.config.scenario.ScenarioError` for a level whose sweep is
     invalid, before anything runs."""
     check_levels(definition, families)
     keys = task_keys(definition, tier, families)
+    if only is not None:
+        keys = [k for k in keys if k in only]
     store.set_meta("last_tier", tier)
     tallies = []
     for entrant in entrants:

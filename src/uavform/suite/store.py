@@ -258,9 +258,7 @@ def read_suite(path: str | Path) -> dict[str, Any]:
     with _reader(path) as conn:
         out: dict[str, Any] = {str(r[0]): r[1] for r in conn.execute("SELECT * FROM suite")}
         out["definition"] = json.loads(out.get("definition", "{}"))
-        out["entrants"] = [
-            dict(r) for r in conn.execute("SELECT * FROM entrants ORDER BY created, name")
-        ]
+        out["entrants"] = [dict(r) for r in conn.execute("SELECT * FROM entrants ORDER BY rowid")]
         out["sessions"] = [dict(r) for r in conn.execute("SELECT * FROM sessions ORDER BY id")]
         return out
 
