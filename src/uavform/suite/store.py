@@ -20,13 +20,12 @@ import sqlite3
 from collections.abc import Iterable, Iterator, Mapping
 from contextlib import closing, contextmanager
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 from uavform.suite.definition import Definition
 from uavform.suite.plan import Entrant
-from uavform.sweep.store import StoreError
+from uavform.sweep.store import StoreError, WalDatabase, connect_wal, utc_now
 
 __all__ = ["DB_NAME", "Row", "SuiteStore", "read_results", "read_suite"]
 
@@ -55,10 +54,6 @@ _SCHEMA = [
 _JSON = ("assessment", "metrics", "params", "provenance")
 
 
-def _now() -> str:
-    return datetime.now(UTC).isoformat(timespec="seconds")
-
-
 @dataclass(frozen=True)
 class Row:
     """One result to write: the entrant and task, ``status``, and what the run gave
@@ -83,11 +78,8 @@ def _tables(conn: sqlite3.Connection) -> set[str]:
     return {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
 
 
-class SuiteStore:
+class SuiteStore(WalDatabase):
     """The open results database of a suite folder (use as a context manager)."""
-
-    def __init__(self, path: Path, conn: sqlite3.Connection) -> None:
-        self.path, self.conn = path, conn
 
     @classmethod
     def open(cls, path: str | Path, definition: Definition) -> SuiteStore:
@@ -96,9 +88,7 @@ class SuiteStore:
         not a suite database."""
         path = Path(path)
         try:
-            conn = sqlite3.connect(path, timeout=30.0)
-            conn.execute("PRAGMA journal_mode = WAL")
-            conn.execute("PRAGMA synchronous = FULL")
+            conn = connect_wal(path)
             tables = _tables(conn)
         except sqlite3.DatabaseError as exc:
             raise StoreError(f"{path}: is not a uavform suite database ({exc})") from None
@@ -123,25 +113,12 @@ class SuiteStore:
             "name": definition.name,
             "version": definition.version,
             "definition": json.dumps(definition.texts),
-            "created": _now(),
+            "created": utc_now(),
         }
         with self.conn:
             for statement in _SCHEMA:
                 self.conn.execute(statement)
             self.conn.executemany("INSERT INTO suite VALUES (?, ?)", meta.items())
-
-    def __enter__(self) -> SuiteStore:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def close(self) -> None:
-        """Fold the WAL back into the main file and close."""
-        try:
-            self.conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
-        finally:
-            self.conn.close()
 
     def meta(self) -> dict[str, str]:
         """The ``suite`` table as a dict."""
@@ -169,7 +146,7 @@ class SuiteStore:
             self.conn.execute(
                 "INSERT INTO entrants VALUES (?, ?, ?, ?, ?, ?)",
                 (entrant.name, entrant.kind, entrant.summary, entrant.fingerprint,
-                 None if spec is None else f"{spec.path}:{spec.attribute}", _now()),
+                 None if spec is None else f"{spec.path}:{spec.attribute}", utc_now()),
             )  # fmt: skip
 
     def settled(self, entrant: str) -> set[tuple[str, int, int]]:
@@ -184,7 +161,7 @@ class SuiteStore:
     def record(self, rows: Iterable[Row]) -> None:
         """Write ``rows`` in one transaction (a row of the same entrant and task replaces
         the old one)."""
-        now = _now()
+        now = utc_now()
         values = []
         for r in rows:
             a = r.assessment or {}
@@ -206,7 +183,7 @@ class SuiteStore:
             cur = self.conn.execute(
                 "INSERT INTO sessions (started, tier, entrant, engine, workers) "
                 "VALUES (?, ?, ?, ?, ?)",
-                (_now(), tier, entrant, engine, workers),
+                (utc_now(), tier, entrant, engine, workers),
             )
         return int(cur.lastrowid or 0)
 
@@ -216,7 +193,7 @@ class SuiteStore:
             self.conn.execute(
                 "UPDATE sessions SET finished = ?, done = ?, failed = ?, wall_time_s = ? "
                 "WHERE id = ?",
-                (_now(), done, failed, wall_time_s, session),
+                (utc_now(), done, failed, wall_time_s, session),
             )
 
 

@@ -24,7 +24,7 @@ from contextlib import closing, contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 from uavform.disturbances.record import DISTURBANCE_METRICS
 from uavform.results.metrics import METRIC_DESCRIPTIONS
@@ -37,8 +37,11 @@ __all__ = [
     "Outcome",
     "StoreError",
     "SweepStore",
+    "WalDatabase",
+    "connect_wal",
     "read_runs",
     "read_sweep",
+    "utc_now",
 ]
 
 #: Metric columns of ``runs``, in the order of :data:`METRIC_DESCRIPTIONS`, then those a
@@ -88,11 +91,14 @@ def _q(name: str) -> str:
     return '"' + name.replace('"', '""') + '"'
 
 
-def _now() -> str:
+def utc_now() -> str:
+    """The time now, UTC, ISO 8601 to the second (the databases' timestamps)."""
     return datetime.now(UTC).isoformat(timespec="seconds")
 
 
-def _connect(path: Path) -> sqlite3.Connection:
+def connect_wal(path: Path) -> sqlite3.Connection:
+    """A connection to the SQLite file at ``path`` in WAL mode with ``synchronous = FULL``
+    (a committed transaction survives a kill)."""
     conn = sqlite3.connect(path, timeout=30.0)
     conn.execute("PRAGMA journal_mode = WAL")
     conn.execute("PRAGMA synchronous = FULL")
@@ -104,12 +110,30 @@ def _is_sweep_db(conn: sqlite3.Connection) -> bool:
     return {"sweep", "runs"} <= names
 
 
-class SweepStore:
-    """The open results database of one sweep (use as a context manager)."""
+class WalDatabase:
+    """An open database file written in WAL mode (use as a context manager): ``path`` and
+    ``conn``; closing folds the WAL back into the main file, so it can be copied alone."""
 
     def __init__(self, path: str | Path, conn: sqlite3.Connection) -> None:
         self.path = Path(path)
         self.conn = conn
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Fold the WAL back into the main file and close."""
+        try:
+            self.conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        finally:
+            self.conn.close()
+
+
+class SweepStore(WalDatabase):
+    """The open results database of one sweep (use as a context manager)."""
 
     # -- opening --------------------------------------------------------------------------------
     @classmethod
@@ -125,7 +149,7 @@ class SweepStore:
         if path.exists() and not path.is_file():
             raise StoreError(f"{path}: is not a file")
         try:
-            conn = _connect(path)
+            conn = connect_wal(path)
             fresh = not _is_sweep_db(conn)
             if fresh and conn.execute("SELECT count(*) FROM sqlite_master").fetchone()[0]:
                 conn.close()
@@ -173,7 +197,7 @@ class SweepStore:
                 "INSERT INTO sweep VALUES (1, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     _SCHEMA_VERSION, sweep["name"], sweep["file"], sweep["file_text"],
-                    sweep["seed"], sweep["runs"], sweep["fingerprint"], _now(),
+                    sweep["seed"], sweep["runs"], sweep["fingerprint"], utc_now(),
                     sweep["version"], sys.version.split()[0], json.dumps(sweep["grid"]),
                 ),
             )  # fmt: skip
@@ -200,19 +224,6 @@ class SweepStore:
                     self.conn.execute(f"ALTER TABLE runs ADD COLUMN {_q(key)} TEXT")
 
     # -- use ------------------------------------------------------------------------------------
-    def __enter__(self) -> SweepStore:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def close(self) -> None:
-        """Fold the WAL back into the main file (so it can be copied alone) and close."""
-        try:
-            self.conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
-        finally:
-            self.conn.close()
-
     def done_ids(self) -> set[str]:
         """Run ids already ``done`` (skipped on resume)."""
         return {r[0] for r in self.conn.execute("SELECT run_id FROM runs WHERE status = 'done'")}
@@ -233,7 +244,7 @@ class SweepStore:
             " ON CONFLICT (run_id) DO UPDATE SET "
             + ", ".join(f"{_q(c)} = excluded.{_q(c)}" for c in cols[1:])
         )
-        now = _now()
+        now = utc_now()
         rows = []
         for out, run in outcomes:
             metrics = out.metrics or {}
@@ -256,7 +267,7 @@ class SweepStore:
             cur = self.conn.execute(
                 "INSERT INTO sessions (started, engine, workers, batch_size, backend) "
                 "VALUES (?, ?, ?, ?, ?)",
-                (_now(), engine, workers, batch_size, backend),
+                (utc_now(), engine, workers, batch_size, backend),
             )
         return int(cur.lastrowid or 0)
 
@@ -267,7 +278,7 @@ class SweepStore:
             self.conn.execute(
                 "UPDATE sessions SET finished = ?, done = ?, failed = ?, wall_time_s = ?, "
                 "runs_per_s = ? WHERE id = ?",
-                (_now(), done, failed, wall_time_s, rate, session),
+                (utc_now(), done, failed, wall_time_s, rate, session),
             )
 
 
