@@ -326,3 +326,18 @@ def test_search_finds_where_traffic_fails(tmp_path: Path) -> None:
     metrics: dict[str, Any] = json.loads((run / "metrics.json").read_text(encoding="utf-8"))
     d_col = load_scenario(folder / "worst-paper.toml").control.d_col
     assert margin(metrics, {"success": False}, d_col) == pytest.approx(worst["margin"], abs=1e-9)
+
+
+def test_first_flies_the_first_runs_of_every_level(board_dir: Path, tmp_path: Path) -> None:
+    """--first 1 flies task 0 of each level and no other; its runs are the full tier's first
+    runs (the same metrics as in the folder that flew the whole smoke tier), and the board
+    shows one run per cell."""
+    out = tmp_path / "first"
+    assert main([*SMOKE, "--out", str(out), "--first", "1", "--no-failures"]) == 0
+    rows = read_results(out / DB_NAME)
+    assert sorted((r["level"], r["sample"]) for r in rows) == [(lv, 0) for lv in range(10)]
+    whole = {(r["level"], r["sample"]): r for r in read_results(board_dir / DB_NAME)}
+    for r in rows:
+        assert r["metrics"] == whole[(r["level"], r["sample"])]["metrics"]
+    board = json.loads((out / "leaderboard.json").read_text(encoding="utf-8"))
+    assert {c["n"] for c in board["cells"] if c["family"] == "traffic"} == {1}

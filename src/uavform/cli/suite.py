@@ -98,6 +98,9 @@ def _say(console: Console, text: str) -> None:
 @click.option("--search", "search_family", default=None, metavar="FAMILY",
               help="Look for where FAMILY fails (cross-entropy method) and draw each "
               "entrant's safety envelope, instead of running the tier.")  # fmt: skip
+@click.option("--first", type=click.IntRange(min=1), default=None, metavar="N",
+              help="Fly only the first N runs of every level of the tier (a controller too "
+              "slow for the whole tier; the board shows each cell's number of runs).")  # fmt: skip
 @click.option("--no-failures", is_flag=True, help="Skip failures/ (no replays are simulated).")
 def suite(
     tier: str,
@@ -111,11 +114,12 @@ def suite(
     batch_size: int,
     backend: str,
     search_family: str | None,
+    first: int | None,
     no_failures: bool,
 ) -> None:
     """Fly the benchmark suite (docs/suite.md) and write the leaderboard, figures and the
     worst run of every cause of failure into --out."""
-    from uavform.suite.plan import entrants_from
+    from uavform.suite.plan import entrants_from, task_keys
     from uavform.suite.report import write_board
     from uavform.suite.runner import run_suite
     from uavform.suite.store import DB_NAME, SuiteStore
@@ -141,8 +145,11 @@ def suite(
             raise ScenarioError([f"error: --out: {exc}"]) from None
         with store:
             try:
+                only = None
+                if first is not None:
+                    only = {k for k in task_keys(definition, tier, chosen) if k[2] < first}
                 tallies = run_suite(definition, tier, entrants, store, eng, families=chosen,
-                                    batch_size=batch_size, backend=backend,
+                                    only=only, batch_size=batch_size, backend=backend,
                                     progress=_progress(console))  # fmt: skip
             except StoreError as exc:
                 raise ScenarioError([f"error: --out: {exc}"]) from None
