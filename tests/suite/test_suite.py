@@ -464,3 +464,15 @@ def test_leader_velocity_flies_routes_only() -> None:
             assert scenario.control.follower_velocity == "leader"
         elif task.family == "traffic" or task.level == straight:
             assert scenario is None and why is not None and "route" in why
+
+
+def test_search_keeps_the_distance_flown_not_the_time() -> None:
+    """A search point that slows the leader lengthens the run: duration × v_ref stays the
+    level's (18 s at 25 m/s on passage), so the goal stays within reach."""
+    from uavform.suite.search import candidate
+
+    family = load_definition().families["passage"]
+    for v in (12.5, 25.0, 35.0):
+        sc = candidate(family, {"obstacles.width": 30.0, "leader.speed_ref": v}, 0).scenario
+        assert sc.leader.speed_ref == v
+        assert sc.simulation.duration * v == pytest.approx(18.0 * 25.0, rel=1e-12)

@@ -53,10 +53,18 @@ _FIELDS = ("obstacles", "route")
 
 def candidate(family: Family, point: Mapping[str, float], index: int) -> Task:
     """The run ``index`` of the search bank at parameter ``point`` (key → value) of
-    ``family``'s search level."""
+    ``family``'s search level. A point that sets ``leader.speed_ref`` keeps the distance the
+    leader flies, not the time: the duration scales with the level's speed over the point's
+    (else a slow leader would fall short of the goal by construction, a failure of the task's
+    clock rather than of the controller)."""
     assert family.search is not None
     level = family.search.level
     extra: dict[str, Any] = {}
+    if "leader.speed_ref" in point:
+        source = f"<suite>/families/{family.name}.toml (search)"
+        nominal = read_sweep_data(family.level_sweep(level, 1), source).scenarios[0]
+        scale = nominal.leader.speed_ref / float(point["leader.speed_ref"])
+        extra["set"] = {"simulation.duration": nominal.simulation.duration * scale}
     for key, value in point.items():
         table, _, rest = key.partition(".")
         if table in _FIELDS:
