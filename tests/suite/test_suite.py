@@ -187,10 +187,12 @@ def flown(tiny: Definition, tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _by_hand(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """n, successes, rate, interval, failed, n/a and primary causes of ``rows``."""
+    """n, successes, rate, interval, failed, n/a and primary causes of ``rows``: a run that
+    raised is flown and failed (cause ``error``); an n/a task is not flown."""
     done = [r for r in rows if r["status"] == "done"]
+    raised = sum(r["status"] == "failed" for r in rows)
     k = sum(r["assessment"]["success"] is True for r in done)
-    n = len(done)
+    n = len(done) + raised
     low, high = _wilson(k, n) if n else (0.0, 1.0)
     primaries = Counter(r["assessment"]["primary"] for r in done if not r["assessment"]["success"])
     return {
@@ -199,10 +201,12 @@ def _by_hand(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "rate": k / n if n else None,
         "low": low,
         "high": high,
-        "failed": sum(r["status"] == "failed" for r in rows),
+        "failed": raised,
         "na": sum(r["status"] == "n/a" for r in rows),
-        "causes": {c: primaries.get(c, 0) for c in CAUSES},
-        "effort": sum(r["metrics"]["mean_control_accel"] for r in done) / n if n else None,
+        "causes": {**{c: primaries.get(c, 0) for c in CAUSES}, "error": raised},
+        "effort": sum(r["metrics"]["mean_control_accel"] for r in done) / len(done)
+        if done
+        else None,
     }
 
 
@@ -476,3 +480,35 @@ def test_search_keeps_the_distance_flown_not_the_time() -> None:
         sc = candidate(family, {"obstacles.width": 30.0, "leader.speed_ref": v}, 0).scenario
         assert sc.leader.speed_ref == v
         assert sc.simulation.duration * v == pytest.approx(18.0 * 25.0, rel=1e-12)
+
+
+_RAISES = """
+import uavform
+
+class Broken(uavform.controllers.PaperController):
+    name = "broken"
+
+    def command(self, obs, ref):
+        raise RuntimeError("this controller gives up")
+"""
+
+
+def test_a_controller_that_raises_fails_every_task(tiny: Definition, tmp_path: Path) -> None:
+    """Runs that raise are flown and failed (cause ``error``), never left out of a rate: a
+    controller raising in every run scores 0 % over every task, not "not flown"."""
+    from uavform.controllers.loader import ControllerSpec
+
+    spec = ControllerSpec("broken.py", "Broken", _RAISES)
+    entrant = Entrant("broken", "raises", controller=spec)
+    with InlineEngine() as engine:
+        (t,) = _fly(tiny, "smoke", tmp_path, [entrant], engine)
+    runs = len(tiny.families) * 2 * tiny.samples("smoke")
+    assert (t.done, t.failed) == (0, runs)
+    rows = read_results(tmp_path / DB_NAME)
+    assert all("this controller gives up" in r["error"] for r in rows)
+    meta = read_suite(tmp_path / DB_NAME)
+    board = board_data(tiny, "smoke", rows, meta["entrants"])
+    (overall,) = board["overall"]
+    assert (overall["n"], overall["success"], overall["rate"]) == (runs, 0, 0.0)
+    assert overall["causes"]["error"] == runs
+    assert "0 % [0, " in board_markdown(board)

@@ -19,10 +19,11 @@ import click
 from rich.console import Console
 
 from uavform.cli.options import parse_controllers
-from uavform.cli.sweep import _engine
+from uavform.cli.sweep import make_engine
 from uavform.config.scenario import ScenarioError
 from uavform.controllers.loader import ControllerSpec
 from uavform.suite.definition import TIERS, Definition, load_definition
+from uavform.suite.runner import DEFAULT_BATCH_SIZE
 from uavform.sweep.store import StoreError
 
 if TYPE_CHECKING:
@@ -73,7 +74,7 @@ def _say(console: Console, text: str) -> None:
 
 @click.command("suite")
 @click.option("--tier", type=click.Choice(TIERS), default="standard", show_default=True,
-              help="smoke: 4 runs per level (about a minute); standard: 200 (minutes); full: "
+              help="smoke: 4 runs per level (about half a minute); standard: 200 (minutes); full: "
               "2,000 (for a cluster).")  # fmt: skip
 @click.option("--variants", default=None, metavar="A,B,…",
               help="Built-in controller variants to fly (see `uavform compare --help`) "
@@ -91,7 +92,8 @@ def _say(console: Console, text: str) -> None:
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="Worker processes [default: the number of cores].")  # fmt: skip
 @click.option("--address", metavar="tcp://HOST:PORT", help="A running Dask scheduler.")
-@click.option("--batch-size", type=click.IntRange(min=1), default=64, show_default=True,
+@click.option("--batch-size", type=click.IntRange(min=1), default=DEFAULT_BATCH_SIZE,
+              show_default=True,
               help="Runs simulated together by one worker call.")  # fmt: skip
 @click.option("--backend", type=click.Choice(["auto", "numpy", "numba"]), default="auto",
               show_default=True, help="Compute kernels.")  # fmt: skip
@@ -137,7 +139,7 @@ def suite(
         return
     t0 = time.perf_counter()
     n_workers = workers or os.cpu_count() or 1
-    with _engine(engine, n_workers, address) as eng:
+    with make_engine(engine, n_workers, address) as eng:
         out.mkdir(parents=True, exist_ok=True)
         try:
             store = SuiteStore.open(out / DB_NAME, definition)
@@ -202,7 +204,7 @@ def _search(
         have = [n for n, f in definition.families.items() if f.search is not None]
         raise ScenarioError([f"error: --search: {family!r} is not a family with a search "
                              f"(one of {', '.join(have)})"])  # fmt: skip
-    with _engine(engine, workers or os.cpu_count() or 1, address) as eng:
+    with make_engine(engine, workers or os.cpu_count() or 1, address) as eng:
         result = write_search(definition, family, entrants, out, eng, backend)
     click.echo(f"wrote {result}")
 
@@ -238,12 +240,19 @@ def suite_report(
     definition = load_definition()
     try:
         meta = read_suite(folder / DB_NAME)
+        if meta.get("version") != definition.version:
+            raise StoreError(
+                f"{folder / DB_NAME}: holds suite version {meta.get('version')}, not "
+                f"{definition.version}"
+            )
         for other in merges:
             n = merge_results(folder, other)
             click.echo(f"merged {n} results from {other}")
+        flown = {e["controller"]: e["name"] for e in meta["entrants"] if e["controller"]}
         specs: dict[str, ControllerSpec] = {}
         for spec in parse_controllers(controllers):
-            specs[user_variant(spec).name] = spec
+            name = flown.get(f"{spec.path}:{spec.attribute}", user_variant(spec).name)
+            specs[name] = spec
         board = write_board(folder, definition, tier or meta.get("last_tier", "standard"), specs,
                             failures=not no_failures)  # fmt: skip
     except StoreError as exc:

@@ -32,7 +32,7 @@ from uavform.sweep.runner import DEFAULT_BATCH_SIZE, Tally, make_batches, open_s
 from uavform.sweep.spec import SweepPlan, load_sweep
 from uavform.sweep.store import StoreError
 
-__all__ = ["sweep", "sweep_report"]
+__all__ = ["make_engine", "sweep", "sweep_report"]
 
 
 @contextmanager
@@ -74,7 +74,9 @@ def _progress(name: str) -> Iterator[Callable[[Tally], None] | None]:
         yield update
 
 
-def _engine(kind: str, workers: int, address: str | None) -> Engine:
+def make_engine(kind: str, workers: int, address: str | None) -> Engine:
+    """The engine of ``--engine`` (``inline``, ``local`` or ``dask``) with ``workers``
+    processes or the Dask scheduler at ``address``; an unreachable scheduler is bad input."""
     if kind == "inline":
         return InlineEngine()
     if kind == "local":
@@ -153,7 +155,7 @@ def sweep(
     _check_memory(plan, done, sweep_file, backend)
     n_workers = workers or os.cpu_count() or 1
     # the engine first: a cluster that cannot be reached leaves no database behind
-    with _engine(engine, n_workers, address) as eng:
+    with make_engine(engine, n_workers, address) as eng:
         try:
             store = open_store(plan, db)
         except StoreError as exc:

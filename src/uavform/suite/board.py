@@ -20,7 +20,13 @@ from uavform.suite.definition import Definition
 from uavform.suite.forensics import CAUSES
 from uavform.sweep.criteria import wilson
 
-__all__ = ["MEASURES", "board_data", "board_markdown", "cell_of"]
+__all__ = ["BOARD_CAUSES", "MEASURES", "board_data", "board_markdown", "cell_of"]
+
+#: The causes the board counts: the forensics' causes, and ``error`` for a run that raised.
+BOARD_CAUSES: dict[str, str] = {
+    **CAUSES,
+    "error": "the simulation raised (the traceback is in the results database)",
+}
 
 #: Means shown per cell: key → (what, unit, where it comes from).
 MEASURES: dict[str, tuple[str, str]] = {
@@ -37,23 +43,26 @@ def _mean(values: Iterable[float | None]) -> float | None:
 
 def cell_of(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """The board's numbers over ``rows`` (results rows of one entrant, any tasks): ``n``
-    done, ``success``, ``rate`` and its 95 % Wilson interval ``low``/``high``, ``failed``,
-    ``na``, the :data:`MEASURES` and the count of each primary cause (``causes``)."""
+    flown (done or raised), ``success``, ``rate`` and its 95 % Wilson interval
+    ``low``/``high``, ``failed`` (raised), ``na``, the :data:`MEASURES` (over the done runs)
+    and the count of each primary cause of :data:`BOARD_CAUSES` (``causes``)."""
     done = [r for r in rows if r["status"] == "done"]
+    raised = sum(r["status"] == "failed" for r in rows)
     wins = sum(bool(r["success"]) for r in done)
-    n = len(done)
+    n = len(done) + raised
     low, high = wilson(wins, n)
-    causes = {c: 0 for c in CAUSES}
+    causes = {c: 0 for c in BOARD_CAUSES}
     for r in done:
         if r["primary"] is not None:
             causes[str(r["primary"])] += 1
+    causes["error"] = raised
     return {
         "n": n,
         "success": wins,
         "rate": wins / n if n else None,
         "low": low,
         "high": high,
-        "failed": sum(r["status"] == "failed" for r in rows),
+        "failed": raised,
         "na": sum(r["status"] == "n/a" for r in rows),
         "effort": _mean(r["metrics"].get("mean_control_accel") for r in done),
         "tracking": _mean(r["metrics"].get("max_position_error") for r in done),
@@ -102,7 +111,7 @@ def board_data(
         "tier": tier,
         "samples_per_level": samples,
         "uavform_versions": versions,
-        "causes": dict(CAUSES),
+        "causes": dict(BOARD_CAUSES),
         "measures": {k: {"what": w, "unit": u} for k, (w, u) in MEASURES.items()},
         "entrants": [dict(e) for e in entrants],
         "families": families,
@@ -140,9 +149,12 @@ def board_markdown(board: Mapping[str, Any], figures: Sequence[str] = ()) -> str
     lines = [
         f"# Leaderboard: {board['suite']} {board['version']}, tier {board['tier']}",
         "",
-        f"{board['samples_per_level']} runs per level of every family; rates are the share of "
-        "runs meeting every criterion (docs/suite.md), with 95 % Wilson intervals and the "
-        "number of runs in brackets. n/a: the entrant cannot fly that family's worlds.",
+        f"Up to {board['samples_per_level']} runs per level of every family (an entrant flown "
+        "with --first has fewer: each cell gives its number of runs in brackets). Rates are the "
+        "share of runs meeting every criterion (docs/suite.md), with 95 % Wilson intervals; a "
+        "run that raised counts as failed (cause error). The totals pool every run of a family, "
+        "so where levels have unequal numbers of runs they weigh unequally. n/a: the entrant "
+        "cannot fly that family's worlds.",
         "",
         "## Overall",
         "",

@@ -14,6 +14,7 @@ scenario and the facts, and no replay. The folder is rebuilt whole each time.
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
@@ -44,7 +45,8 @@ def worst_runs(
         a = r["assessment"]
         for cause in a["causes"]:
             key = (str(r["entrant"]), str(cause))
-            value = float(a["severity"][cause])
+            given = a["severity"][cause]  # None: not finite (stored as JSON null)
+            value = math.inf if given is None else float(given)
             if key not in best or value > best[key]:
                 best[key], out[key] = value, r
     return out
@@ -111,7 +113,8 @@ def write_failures(
              "Each folder holds `scenario.toml` (the run, resolved), `forensics.json` (what "
              "failed, where and when) and `replay.html` (open it in a browser).", ""]  # fmt: skip
     for c in cases:
-        head = f"## {c['entrant']}: {c['cause']} (task {c['task']}, severity {c['severity']:.3g})"
+        sev = "not finite" if c["severity"] is None else f"{c['severity']:.3g}"
+        head = f"## {c['entrant']}: {c['cause']} (task {c['task']}, severity {sev})"
         lines += [head,
                   "", f"- facts: `{json.dumps(c['details'])}`", f"- rerun: `{c['command']}`",
                   f"- replay: {'`replay.html`' if c['replay'] else 'needs the --controller again'}",

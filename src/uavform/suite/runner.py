@@ -1,12 +1,13 @@
 """Drive the suite: for every entrant, skip what is settled, feed the rest to an engine, commit
 each batch as it lands.
 
-Contract: :func:`run_suite` is the only writer of the results database. An entrant's tasks go
-in batches that are fixed slices of ``batch_size`` consecutive tasks of one family (task order:
-level, then sample; minus those settled), so the same tier gives the same batches on every
-engine and every resume; the workers draw the tasks (:mod:`uavform.suite.worker`). Each
-finished batch is written in one transaction before the next result is looked at: a kill loses
-only the batches in flight, and a rerun repeats nothing that was written.
+Contract: :func:`run_suite` is the only writer of the results database. An entrant's tasks go in
+batches that are fixed slices of ``batch_size`` consecutive samples of one level (minus those
+settled): a batch never mixes levels, so each task runs on its level's path (compiled or numpy)
+on every engine, every resume and every tier; the workers draw the tasks
+(:mod:`uavform.suite.worker`). Each finished batch is written in one transaction before the next
+result is looked at: a kill loses only the batches in flight, and a rerun repeats nothing that
+was written.
 """
 
 from __future__ import annotations
@@ -61,18 +62,18 @@ def limits_of(definition: Definition, family: Family) -> Limits:
 
 def _batches(
     definition: Definition,
-    tier: str,
     keys: Sequence[tuple[str, int, int]],
     entrant: Entrant,
     batch_size: int,
 ) -> list[Batch]:
-    """Fixed slices of ``batch_size`` consecutive tasks of each family in ``tier`` (task
-    order: level, then sample), of the task ``keys`` to run."""
-    samples = definition.samples(tier)
-    slices: dict[tuple[str, int], list[str]] = {}
+    """Fixed slices of the task ``keys`` to run: samples ``[j·batch_size, (j+1)·batch_size)``
+    of one level each. A batch never mixes levels, so every task runs on the path its level
+    takes (compiled or numpy) whatever the tier, the resume or the engine."""
+    slices: dict[tuple[str, int, int], list[str]] = {}
     for family, level, sample in keys:
-        position = level * samples + sample
-        slices.setdefault((family, position // batch_size), []).append(f"{family}/{level}/{sample}")
+        slices.setdefault((family, level, sample // batch_size), []).append(
+            f"{family}/{level}/{sample}"
+        )
     contexts = {
         name: SuiteContext(
             definition.families[name], limits_of(definition, definition.families[name]), entrant
@@ -81,7 +82,7 @@ def _batches(
     }
     return [
         Batch(i, tuple(members), ("",) * len(members), context=contexts[family])
-        for i, ((family, _), members) in enumerate(slices.items())
+        for i, ((family, _, _), members) in enumerate(slices.items())
     ]
 
 
@@ -109,9 +110,10 @@ def run_suite(
     if only is not None:
         keys = [k for k in keys if k in only]
     store.set_meta("last_tier", tier)
+    for entrant in entrants:  # every name checked before any entrant flies
+        store.register(entrant)
     tallies = []
     for entrant in entrants:
-        store.register(entrant)
         tallies.append(_fly(definition, tier, keys, entrant, store, engine, batch_size,
                             backend, progress))  # fmt: skip
     return tallies
@@ -136,7 +138,7 @@ def _fly(
     if progress is not None:
         progress(tally)
     try:
-        batches = _batches(definition, tier, todo, entrant, batch_size)
+        batches = _batches(definition, todo, entrant, batch_size)
         for _, outcomes in engine.run(batches, backend, entrant.controller, work=suite_work):
             rows = []
             for o in outcomes:

@@ -32,7 +32,7 @@ from uavform.results.run import Run
 from uavform.suite.definition import Family
 from uavform.suite.forensics import Limits, assess
 from uavform.suite.plan import Entrant, draw_task
-from uavform.sweep.engines import Batch, error_text, failed_outcome, one_thread
+from uavform.sweep.engines import Batch, failed_outcome, one_thread
 from uavform.sweep.store import Outcome
 
 __all__ = ["RESOLUTION", "SuiteContext", "scenario_work", "simulate_assessed", "suite_work"]
@@ -124,7 +124,7 @@ def _simulated(
             try:
                 out[run_id] = _outcomes([run_id], [sc], limits, backend, controller)[0]
             except Exception as exc:
-                out[run_id] = Outcome(run_id, "failed", None, error_text(exc), 0.0)
+                out[run_id] = failed_outcome(run_id, exc)
         return out
 
 
