@@ -34,6 +34,7 @@ __all__ = [
     "check_levels",
     "draw_task",
     "entrants_from",
+    "level_base",
     "level_scenarios",
     "plan_tasks",
     "task_keys",
@@ -118,7 +119,8 @@ def entrants_from(variants: str | None, controllers: Sequence[ControllerSpec]) -
     return out
 
 
-def _level_base(family: Family, level: int) -> SweepBase:
+def level_base(family: Family, level: int) -> SweepBase:
+    """The validated sweep of ``level`` of ``family`` (read once, drawn from many times)."""
     source = f"<suite>/families/{family.name}.toml (level {level})"
     return read_sweep_data(family.level_sweep(level, 1), source)
 
@@ -129,7 +131,7 @@ def check_levels(definition: Definition, families: Sequence[str] | None = None) 
     for name in definition.families if families is None else families:
         family = definition.families[name]
         for level in range(len(family.levels)):
-            _level_base(family, level)
+            level_base(family, level)
 
 
 def draw_task(
@@ -138,7 +140,7 @@ def draw_task(
     """Task ``sample`` of ``level`` of ``family``: its drawn ``params``, scenario and resolved
     TOML. ``base``: the level's validated sweep, when already read. Raises
     :class:`~uavform.config.scenario.ScenarioError` on a draw the sweep refuses."""
-    base = base if base is not None else _level_base(family, level)
+    base = base if base is not None else level_base(family, level)
     child = np.random.SeedSequence(family.seed, spawn_key=(sample,))  # = spawn(n)[sample]
     spec = draw_run(base, 0, child, index=sample)
     return spec.params, spec.scenario, spec.toml
@@ -148,7 +150,7 @@ def level_scenarios(
     family: Family, level: int, samples: int, start: int = 0
 ) -> list[tuple[dict[str, Any], Scenario]]:
     """Tasks ``start … samples − 1`` of ``level`` of ``family``: ``(params, scenario)`` each."""
-    base = _level_base(family, level)
+    base = level_base(family, level)
     return [draw_task(family, level, s, base)[:2] for s in range(start, samples)]
 
 
@@ -172,7 +174,7 @@ def plan_tasks(
     for name, level, s in task_keys(definition, tier, families):
         family = definition.families[name]
         if (name, level) not in bases:
-            bases[name, level] = _level_base(family, level)
+            bases[name, level] = level_base(family, level)
         params, scenario, _ = draw_task(family, level, s, bases[name, level])
         out.append(Task(name, level, s, params, scenario))
     return out

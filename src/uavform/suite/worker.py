@@ -31,8 +31,9 @@ from uavform.engine.loop import compiled_batch, simulate_batch
 from uavform.results.run import Run
 from uavform.suite.definition import Family
 from uavform.suite.forensics import Limits, assess
-from uavform.suite.plan import Entrant, draw_task
+from uavform.suite.plan import Entrant, draw_task, level_base
 from uavform.sweep.engines import Batch, failed_outcome, one_thread
+from uavform.sweep.spec import SweepBase
 from uavform.sweep.store import Outcome
 
 __all__ = ["RESOLUTION", "SuiteContext", "scenario_work", "simulate_assessed", "suite_work"]
@@ -140,10 +141,14 @@ def suite_work(
     outcomes: dict[str, Outcome] = {}
     ids: list[str] = []
     scenarios: list[Scenario] = []
+    bases: dict[int, SweepBase] = {}  # a level's sweep is read once per batch, not per task
     for key in batch.run_ids:
-        _, level, sample = key.split("/")
+        _, level_text, sample = key.split("/")
+        level = int(level_text)
         try:
-            params, scenario, toml = draw_task(ctx.family, int(level), int(sample))
+            if level not in bases:
+                bases[level] = level_base(ctx.family, level)
+            params, scenario, toml = draw_task(ctx.family, level, int(sample), bases[level])
             flown, why = ctx.entrant.fly(scenario)
         except Exception as exc:
             outcomes[key] = failed_outcome(key, exc)
