@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, cast
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
@@ -30,6 +30,9 @@ __all__ = [
 ]
 
 Vec3 = Annotated[tuple[float, float, float], Field(description="3-vector, m")]
+#: The default of offsets that validation generates: ``None``, typed as the offsets it becomes
+#: (every validated model holds them), so that no type check depends on pydantic's stubs.
+_UNTIL_GENERATED = cast(tuple[Vec3, ...], None)
 
 _CONFIG = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False, frozen=True)
 
@@ -165,8 +168,8 @@ class Formation(_Section):
     file_spacing: float = Field(15.0, gt=0, description="along-route spacing in O_L, m")
     file_columns: int = Field(1, ge=1, description="columns of O_L (1: single file)")
     # None only until validation has generated them: every validated Formation has both
-    v_shape: tuple[Vec3, ...] = Field(None, description="O_V, m, leader frame")  # type: ignore[arg-type]
-    single_file: tuple[Vec3, ...] = Field(None, description="O_L, m, leader frame")  # type: ignore[arg-type]
+    v_shape: tuple[Vec3, ...] = Field(_UNTIL_GENERATED, description="O_V, m, leader frame")
+    single_file: tuple[Vec3, ...] = Field(_UNTIL_GENERATED, description="O_L, m, leader frame")
     smoothing: float = Field(0.1, gt=0, le=1, description="λ_f, in (0, 1]")
     _generated: frozenset[str] = PrivateAttr(default=frozenset())
 

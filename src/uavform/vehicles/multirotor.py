@@ -75,7 +75,8 @@ def rotorpy_params(frame: Airframe) -> dict[str, Any]:
             module = importlib.import_module(frame.module)
         except ImportError:
             raise ImportError(_INSTALL) from None
-        return copy.deepcopy(module.quad_params)
+        params: dict[str, Any] = copy.deepcopy(module.quad_params)
+        return params
     params = copy.deepcopy(dict(frame.source))
     for key in ("rotor_directions", "rI"):
         if key in params:
