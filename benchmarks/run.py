@@ -6,6 +6,8 @@
     python benchmarks/run.py --json out.json # also write every figure as JSON
     python benchmarks/run.py --versus ''      # without the rows against dd7977d
     python benchmarks/versus.py              # every speed row against an older commit
+    python benchmarks/run.py --only envs --only vmas --vmas-python /work/vmas-venv/bin/python
+                                             # the vector env beside VMAS env.step
 
 Every "× baseline" is against ``benchmarks/baseline.py`` (plain per-sample numpy loops) timed
 on the same ``paper`` scenario in the same run. The issue's targets are judged here and only
@@ -319,7 +321,26 @@ class Bench:
             self.add(Row("envs", "vector env", "", None, "", note="needs numba"))
             return
         for r in env_rates(self.s.repeats == 1):
-            self.add(Row("envs", f"{r.what}, B={r.size}", "numba", r.rate, r.unit, note=r.note))
+            self.add(Row("envs", f"{r.what}, B={r.size}", "numba", r.rate, r.unit, note=r.note,
+                         extra={"size": r.size}))  # fmt: skip
+
+    def vmas(self, python: str | None, tmp: Path) -> None:
+        """VMAS ``env.step`` on the same workload, beside the ``envs`` rows of this run (run
+        first when absent); see :mod:`_vmas_compare`."""
+        from _vmas_compare import vmas_part
+
+        def ours() -> dict[int, tuple[float, float]]:
+            return {r.extra["size"]: (r.value, r.load1) for r in self.rows
+                    if r.section == "envs" and r.measure.startswith("vector env, B=")
+                    and r.value is not None}  # fmt: skip
+
+        def measured() -> dict[int, tuple[float, float]]:
+            if not ours():
+                self.envs()
+            return ours()
+
+        for r in vmas_part(measured, python, self.s.repeats == 1, tmp):
+            self.add(Row(**r))
 
     def versus(self, commit: str) -> None:
         """The batch rows against ``commit`` (the tree before the engine was opened), measured
@@ -561,6 +582,14 @@ def target_summary(rows: list[Row]) -> list[dict[str, Any]]:
     else:
         out.append({"target": f"swarm ≤ {TARGET_SWARM_GROWTH:g}× per tenfold N", "backend": "",
                     "measured": "not measured", "result": "n/a", "margin": ""})  # fmt: skip
+    for r in rows:  # the vmas part's: ours ÷ VMAS env.step
+        need = r.extra.get("target") if r.section == "vmas" else None
+        if need is not None and r.value is not None:
+            out.append(
+                {"target": f"vector env ≥ {need:g}× VMAS env.step, {r.measure.split(', ')[-1]}",
+                 "backend": r.backend, "measured": f"{r.value:.2f}×", "result": r.result,
+                 "margin": "" if r.result == "pass" else f"{need / r.value:.1f}× short"}
+            )  # fmt: skip
     r = next((r for r in rows if r.measure == "uavform run, warm numba cache"), None)
     if r is not None and r.value is not None:
         ok = r.value < TARGET_CLI_WARM
@@ -587,8 +616,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--only", metavar="PART", action="append",
-        help="run only this part (repeatable): paper, batch, stepped, vehicles, envs, versus, "
-        "swarm, cli, compile, memory",
+        help="run only this part (repeatable): paper, batch, stepped, vehicles, envs, vmas, "
+        "versus, swarm, cli, compile, memory",
+    )  # fmt: skip
+    parser.add_argument(
+        "--vmas-python", metavar="PATH",
+        help="an interpreter where vmas and torch import, for the vmas part (else "
+        "$UAVFORM_VMAS_PYTHON, else this one if they import here; see benchmarks/README.md)",
     )  # fmt: skip
     args = parser.parse_args(argv)
     console = Console(highlight=False, width=None if sys.stdout.isatty() else 160)
@@ -615,6 +649,7 @@ def main(argv: list[str] | None = None) -> int:
             ("stepped", bench.stepped),
             ("vehicles", bench.vehicles),
             ("envs", bench.envs),
+            ("vmas", lambda: bench.vmas(args.vmas_python, tmp)),
         ]
         if args.versus:
             parts.append(("versus", lambda: bench.versus(args.versus)))
