@@ -1,5 +1,11 @@
-"""Shared test configuration: a modest, deterministic hypothesis profile for a fast suite."""
+"""Shared test configuration: a modest, deterministic hypothesis profile for a fast suite, and
+the compiled kernels compiled once before the tests start."""
 
+import os
+import subprocess
+import sys
+
+import pytest
 from hypothesis import HealthCheck, settings
 
 settings.register_profile(
@@ -10,3 +16,26 @@ settings.register_profile(
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile("uavform")
+
+# no test starts a compile that outlives it (uavform.engine.numba.warm.start_background_warm)
+os.environ["UAVFORM_BACKGROUND_COMPILE"] = "0"
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Compile the compiled backend's kernels once, before any test (and, under xdist, in
+    the controller before its workers start): every worker then loads them from numba's disk
+    cache instead of compiling the same kernels at the same time. Two processes share the
+    work (the whole-run loop and its threaded versions here, the per-sample kernels in a
+    child). Nothing is tested here: a kernel that fails to compile fails its tests."""
+    if hasattr(session.config, "workerinput"):  # an xdist worker: the controller did it
+        return
+    try:
+        from uavform.engine.numba import warm
+    except ImportError:  # no numba: the tests of the compiled backend skip or say why
+        return
+    child = subprocess.Popen([sys.executable, "-m", "uavform.engine.numba.warm", "--parts", "step"])
+    try:
+        with warm.compile_notice("the compiled kernels for the tests"):
+            warm.warm(("loop", "threads"))
+    finally:
+        child.wait()

@@ -19,6 +19,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from uavform.cli.compare import compare
+from uavform.cli.first_run import pick_backend
 from uavform.cli.options import controller_option, parse_controllers
 from uavform.cli.suite import suite, suite_report
 from uavform.cli.sweep import sweep, sweep_report
@@ -174,8 +175,10 @@ def app() -> None:
     default="auto",
     show_default=True,
     help="Compute engine: numpy (the reference) or numba (compiled, the same numbers to 1e-12). "
-    "auto: numba when it is installed. Scenarios with [controller] variants or [disturbances], "
-    "and --controller, run on numpy whatever is chosen (only it implements them).",
+    "auto: numba when it is installed, except a first small run while numba's kernels are not "
+    "compiled yet: it flies on numpy while they compile in the background. Scenarios with "
+    "[controller] variants or [disturbances], and --controller, run on numpy whatever is "
+    "chosen (only it implements them).",
 )
 @controller_option()
 def run(
@@ -199,6 +202,7 @@ def run(
     except RunFolderError as exc:
         raise _InputError([f"error: --out: {exc}"]) from None
     figures = not (no_figures or metrics_only)
+    engine = pick_backend(sc, backend, custom=spec is not None)
     # the figure workers load matplotlib while this process simulates
     with FigureWorkers(None if figures else 1) as workers:
         with _progress(f"simulating {sc.name}") as bar:
@@ -209,7 +213,7 @@ def run(
                     controller=None if spec is None else spec.make(),
                     record_every=record_every,
                     metrics_only=metrics_only,
-                    backend=backend,  # type: ignore[arg-type]
+                    backend=engine,  # type: ignore[arg-type]
                 )
             except RunTooLargeError as exc:
                 raise _InputError(

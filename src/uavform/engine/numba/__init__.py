@@ -31,6 +31,7 @@ KERNEL_MODULES = (
     "records",
     "command",
     "measures",
+    "tasks",
     "loop",
     "step",
 )

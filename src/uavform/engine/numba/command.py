@@ -101,38 +101,37 @@ def obstacles(md: Model, wk: Work) -> Obstacles:
 
 
 @jit(inline=True)
-def course(b: int, md: Model, st: State, wk: Work, route: Array | None) -> None:
+def course(b: int, md: Model, st: State, wk: Work) -> None:
     """The course of member ``b`` at this sample (docs/model.md, "Routes"): on its route, at
     the arc length ``st.sigma[b]`` flown, the level frame of the path's tangent into
     ``wk.frame[b]``, the tangent into ``wk.tangent[b]`` and the turn rate (1/m) into
-    ``wk.rate[b]``, as :func:`uavform.engine.course.course_at`. A member without a route keeps
-    the heading's frame, ``d_f`` and no turn, which :func:`~uavform.engine.numba.records.make_work`
-    put there. ``route``: the batch's route pieces (``md.route``), or ``None`` where no
-    member served flies a route (then none of this is compiled)."""
+    ``wk.rate[b]``, as :func:`uavform.engine.course.course_at` (a call of its own). A member
+    without a route keeps the heading's frame, ``d_f`` and no turn, which
+    :func:`~uavform.engine.numba.records.make_work` put there."""
     mb = md.member[b]
-    if route is not None and mb.route_on:
-        route_course(b, st.sigma[b], route, mb.pieces, wk.frame, wk.tangent, wk.rate)
+    if mb.route_on:
+        route_course(b, st.sigma[b], md.route, mb.pieces, wk.frame, wk.tangent, wk.rate)
 
 
 @jit(inline=True)
-def references(b: int, t: float, md: Model, st: State, wk: Work, route: Array | None) -> None:
+def references(b: int, t: float, md: Model, st: State, wk: Work) -> None:
     """Steps 1–3 of docs/model.md up to the leader speed for member ``b`` at time ``t`` s:
-    places its moving obstacles (``wk.part``), finds its course (:func:`course`; ``route`` as
-    there) and writes ``wk.chi`` (along the route for a member on one), ``wk.o_leader`` (O(k),
+    places its moving obstacles (``wk.part``), finds its course (:func:`course`) and writes
+    ``wk.chi`` (along the route for a member on one), ``wk.o_leader`` (O(k),
     leader frame, m), ``wk.offset`` (world frame, m), ``wk.e_c`` (m)."""
-    frame = md.frame if route is None else wk.frame
+    frame = wk.frame
     p, p_l, o_prev, uav_mask = st.p, st.p_l, st.o_prev, md.uav_mask
     v_shape, single_file, o_leader, o_world = md.v_shape, md.single_file, wk.o_leader, wk.offset
     mb = md.member[b]
     if mb.moving:
         place(b, t, md.part, wk.part)
-    course(b, md, st, wk, route)
+    course(b, md, st, wk)
     f0, f1, f2 = frame[b, 0, 0], frame[b, 0, 1], frame[b, 0, 2]
     r0, r1, r2 = frame[b, 1, 0], frame[b, 1, 1], frame[b, 1, 2]
     u0, u1, u2 = frame[b, 2, 0], frame[b, 2, 1], frame[b, 2, 2]
     x0, x1, x2 = p_l[b, 0], p_l[b, 1], p_l[b, 2]
-    if route is not None and mb.route_on:
-        left, right = route_sides(b, obstacles(md, wk), route, mb.pieces, st.sigma[b],
+    if mb.route_on:
+        left, right = route_sides(b, obstacles(md, wk), md.route, mb.pieces, st.sigma[b],
                                   mb.r_det, mb.w_det)  # fmt: skip
     else:
         left, right = obstacle_sides(b, x0, x1, x2, obstacles(md, wk), frame, mb.r_det,
@@ -168,32 +167,27 @@ def references(b: int, t: float, md: Model, st: State, wk: Work, route: Array | 
 
 
 @jit(inline=True)
-def leader_velocity(b: int, md: Model, wk: Work, route: Array | None) -> None:
+def leader_velocity(b: int, md: Model, wk: Work) -> None:
     """Step 3's leader velocity ``v_l`` (m/s) of member ``b`` from ``wk.e_c``, with the C
-    library's ``exp`` (see :mod:`uavform.engine.numba.terms`), along ``d_f``; where members
-    may fly routes (``route`` not ``None``, see :func:`course`) along ``wk.tangent``, with
-    ``wk.omega`` (rad/s) the rate at which the slots turn where the followers track them."""
+    library's ``exp`` (see :mod:`uavform.engine.numba.terms`), along ``wk.tangent`` (``d_f``
+    off a route), with ``wk.omega`` (rad/s) the rate at which the slots turn where the
+    followers track them (0 off a route)."""
     mb = md.member[b]
     excess = wk.e_c[b] - mb.e_th
     if excess < 0.0:  # np.maximum(0, x): NaN stays NaN
         excess = 0.0
     speed = mb.v_ref * math.exp(-mb.lambda_s * excess / mb.e_scale)
-    if route is None:
-        for a in range(3):
-            wk.v_l[b, a] = speed * md.frame[b, 0, a]
-    else:
-        for a in range(3):
-            wk.v_l[b, a] = speed * wk.tangent[b, a]
-        wk.omega[b] = speed * wk.rate[b] if mb.slot else 0.0
+    for a in range(3):
+        wk.v_l[b, a] = speed * wk.tangent[b, a]
+    wk.omega[b] = speed * wk.rate[b] if mb.slot else 0.0
 
 
 @jit(inline=True)
-def local(b: int, md: Model, st: State, wk: Work, route: Array | None) -> Local:
-    """Member ``b``'s gains, ``d_r`` and leader state at this sample, packed by value
-    (``route`` as for :func:`course`)."""
+def local(b: int, md: Model, st: State, wk: Work) -> Local:
+    """Member ``b``'s gains, ``d_r`` and leader state at this sample, packed by value."""
     mb, p_l, v_l = md.member[b], st.p_l, wk.v_l
-    fr = md.frame if route is None else wk.frame
-    om = 0.0 if route is None else wk.omega[b]
+    fr = wk.frame
+    om = wk.omega[b]
     return Local(
         mb.kp,
         mb.kv,
@@ -219,7 +213,9 @@ def local(b: int, md: Model, st: State, wk: Work, route: Array | None) -> Local:
 def nan_flags(b: int, md: Model, st: State) -> tuple[bool, bool]:
     """Whether any slot, and any real UAV, of member ``b`` has a ``NaN`` coordinate."""
     p, uav_mask = st.p, md.uav_mask
-    any_slot = any_real = False
+    # not the literal False: a callee that takes the flags would be compiled for a literal
+    # type too, while numba's type inference is still refining them
+    any_slot = any_real = p.shape[0] < 0
     for i in range(p.shape[1]):
         if p[b, i, 0] != p[b, i, 0] or p[b, i, 1] != p[b, i, 1] or p[b, i, 2] != p[b, i, 2]:
             any_slot = True
@@ -239,7 +235,7 @@ def uav_command(
     ob: Obstacles,
     uav_mask: Mask,
     grid: Grid | None,
-    tree: Tree | None,
+    tree: Tree,
     slots: Index,
     bufs: Scratch,
     nan_any: bool,
@@ -253,10 +249,11 @@ def uav_command(
     ``ob`` the batch's obstacles at this sample (:func:`obstacles`); ``slots``: the member's
     real UAVs; ``nan_any``: some slot of the member is ``NaN``.
 
-    The searches are parameters: ``grid`` the member's grid of this sample, or ``None`` for
-    all pairs; ``tree`` the batch's obstacle trees, or ``None`` for all obstacles. numba
-    compiles one version per combination of their types and drops the branch not taken, so a
-    batch that never searches never compiles the searches.
+    The searches: ``grid`` the member's grid of this sample, or ``None`` for all pairs (numba
+    compiles one version for each and drops the branch not taken: the grid's is compiled in
+    :func:`~uavform.engine.numba.tasks.grid_commands` only); ``tree`` the batch's obstacle
+    trees, searched (a call of its own) where the member's ``use_tree`` says so, else every
+    obstacle is taken.
 
     ``NaN`` positions spread as in the reference, whose sums multiply a zero magnitude by a
     ``NaN`` direction: one ``NaN`` UAV makes every inter-UAV term ``NaN``, and its own
@@ -272,7 +269,7 @@ def uav_command(
     elif x0 != x0 or x1 != x1 or x2 != x2:
         f0, f1, f2 = np.nan, np.nan, np.nan
         cl = np.nan if mb.m_real > 0 else np.inf
-    elif tree is None:
+    elif not mb.use_tree:
         f0, f1, f2, cl = obstacles_all_pairs(x0, x1, x2, b, ob, c)
     else:
         f0, f1, f2, cl = tree_obstacles(
@@ -299,7 +296,7 @@ def command_task(
     st: State,
     wk: Work,
     grid: Grid | None,
-    tree: Tree | None,
+    tree: Tree,
     slots: Index,
     bufs: Scratch,
     nan_any: bool,
@@ -409,18 +406,15 @@ def min_separation(
 
 
 @jit(inline=True)
-def update_task(
-    b: int, t: int, md: Model, st: State, u: Array, out: State, thrust: Array | None
-) -> None:
+def update_task(b: int, t: int, md: Model, st: State, u: Array, out: State) -> None:
     """Step 5 of docs/model.md for the UAVs of task ``t`` of member ``b`` under ``u``
     ``(B, N, 3)`` m/s², into ``out.p``, ``out.v`` (which may be ``st``'s), by the member's
     vehicle ``kind``: the point mass's ``w = v + u Δt``, speed clipped to ``[v_min, v_max]``
     (``v_min d_f`` where ``w = 0``), then ``p + v Δt``; or the thrust-limited model
     (:func:`~uavform.engine.numba.vehicle.thrust_uav`), its thrust state from ``st.force``
-    into ``out.force``. ``thrust``: ``st.force`` where members may fly that model, ``None``
-    for point masses only (then no vehicle code is compiled here)."""
+    into ``out.force``."""
     mb = md.member[b]
-    if thrust is not None and mb.kind == THRUST_LIMITED:
+    if mb.kind == THRUST_LIMITED:
         thrust_task(b, t, md, st, u, out)  # a call of its own: the point mass's loop stays lean
         return
     p, v, p_out, v_out, frame = st.p, st.v, out.p, out.v, md.frame
@@ -446,7 +440,7 @@ def update_task(
         p_out[b, i, 2] = p[b, i, 2] + w2 * dt
 
 
-@jit()
+@jit(counted=False)
 def thrust_task(b: int, t: int, md: Model, st: State, u: Array, out: State) -> None:
     """:func:`update_task` for a thrust-limited member ``b``: every UAV of task ``t``
     (:func:`~uavform.engine.numba.vehicle.thrust_uav`) from ``st`` into ``out``."""
@@ -468,22 +462,19 @@ def thrust_task(b: int, t: int, md: Model, st: State, u: Array, out: State) -> N
 
 
 @jit(inline=True)
-def advance_leader(
-    b: int, md: Model, st: State, v_l: Array, out: State, route: Array | None
-) -> None:
+def advance_leader(b: int, md: Model, st: State, v_l: Array, out: State) -> None:
     """Step 5 for the leader of member ``b`` under ``v_l`` ``(B, 3)`` m/s, from ``st`` into
     ``out`` (which may be ``st``), as :func:`uavform.engine.course.advance_leader`: on its
     route ``σ_l ← σ_l + (v_l · t̂) Δt`` (``t̂`` the tangent at ``σ_l``) and ``p_l`` the path's
-    point there, so that it stays on its path; else ``p_l + v_l Δt`` (eq. 1). ``route`` as
-    for :func:`course`."""
+    point there, so that it stays on its path; else ``p_l + v_l Δt`` (eq. 1)."""
     mb = md.member[b]
     dt = mb.dt
-    if route is None or not mb.route_on:
+    if not mb.route_on:
         for a in range(3):
             out.p_l[b, a] = st.p_l[b, a] + v_l[b, a] * dt
         out.sigma[b] = st.sigma[b]
         return
     sigma, x0, x1, x2 = route_advance(b, st.sigma[b], v_l[b, 0], v_l[b, 1], v_l[b, 2], dt,
-                                      route, mb.pieces)  # fmt: skip
+                                      md.route, mb.pieces)  # fmt: skip
     out.sigma[b] = sigma
     out.p_l[b, 0], out.p_l[b, 1], out.p_l[b, 2] = x0, x1, x2

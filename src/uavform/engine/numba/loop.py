@@ -4,10 +4,12 @@ Contract: :func:`run_compiled` gives what :func:`uavform.engine.loop.run_batch` 
 recorded samples and the measures of every sample — for every plain ``BatchParams``, straight or
 on routes, its members flying the point mass or the thrust-limited vehicle (not the multirotor,
 which runs on numpy). The time loop is :func:`member_steps`: for each sample of one member, the
-references (on a route, its course and the flag along it), the leader speed, the member's grid
-(if it uses one), the commands (:func:`member_commands`), the measures (a route's too), the
-recording (a thrust-limited member's attitude too) and the update (each member's vehicle; the
-leader along its route), all compiled; Python sees the batch only between chunks of samples
+references (on a route, its course and the flag along it), the leader speed, the commands
+(:func:`~uavform.engine.numba.tasks.member_commands`, on the member's grid if it uses one),
+the measures (a route's too), the recording (a thrust-limited member's attitude too) and the
+update (each member's vehicle; the leader along its route), all compiled, and all in one
+compilation: what differs between members is read from their rows at run time. Python sees
+the batch only between chunks of samples
 (progress callback, the choice of threads). A member's UAV loops run in tasks of
 :data:`~uavform.engine.numba.records.TASK_UAVS` UAVs, one after the other or (more than
 :data:`UAV_PARALLEL` UAVs) across threads; small members are spread over threads whole. Members
@@ -18,7 +20,6 @@ reference within rounding (the tests: 1e-12 of each quantity's scale), not bit f
 
 from __future__ import annotations
 
-import itertools
 import time
 from collections.abc import Callable
 from typing import Any
@@ -31,18 +32,12 @@ from uavform.config.batch import BatchParams
 from uavform.engine.numba.command import (
     Scratch,
     advance_leader,
-    command_task,
     leader_velocity,
-    local,
-    member_grid,
-    min_separation,
-    nan_flags,
     references,
     scratch,
-    update_task,
 )
-from uavform.engine.numba.measures import fold, measure_task, record, route_fold
-from uavform.engine.numba.neighbours import Grid
+from uavform.engine.numba.measures import fold, record, route_fold
+from uavform.engine.numba.notice import compile_notice
 from uavform.engine.numba.obstacle_tree import Tree
 from uavform.engine.numba.records import (
     TOTALS,
@@ -51,23 +46,25 @@ from uavform.engine.numba.records import (
     Recorder,
     State,
     Work,
-    lend,
-    lend_run,
-    lend_searches,
     make_work,
     prepared,
     start_state,
 )
-from uavform.engine.numba.terms import Local, jit
+from uavform.engine.numba.tasks import (
+    measure_tasks,
+    measure_tasks_threaded,
+    member_commands,
+    update_tasks,
+    update_tasks_threaded,
+)
+from uavform.engine.numba.terms import jit
 from uavform.results.accumulator import MetricsAccumulator
 from uavform.results.route_measures import RouteMeasures
 
 __all__ = [
     "CHUNK",
     "Choice",
-    "empty_grid",
     "groups",
-    "member_commands",
     "member_steps",
     "run_compiled",
 ]
@@ -86,137 +83,13 @@ PARALLEL_MEMBERS = 8
 UAV_PARALLEL = 1024
 
 
-# numba compiles a callee once per argument type (a constant has its own), so no jitted call
-# passes a constant and ``prange`` indices are made int64. Code is chosen by type: ``grid``,
-# ``tree``, ``route`` (pieces | None: straight), ``thrust`` (``State.force`` | None: point masses)
-# and ``threads`` (int | None); numba drops the branches an ``is None`` rules out. A ``prange``
-# body calls only functions numba does not inline (its parallel pass got them wrong): these.
-@jit()
-def _command_task(
-    b: int, t: int, c: Local, md: Model, st: State, wk: Work, grid: Grid | None,
-    tree: Tree | None, slots: Index, bufs: Scratch, nan_any: bool,
-) -> None:  # fmt: skip
-    """``command_task`` as a call of its own."""
-    command_task(b, t, c, md, st, wk, grid, tree, slots, bufs, nan_any)
-
-
-@jit()
-def _measure_task(
-    b: int, t: int, md: Model, st: State, wk: Work, ms: Measures, route: Array | None
-) -> None:
-    """``measure_task`` as a call of its own."""
-    measure_task(b, t, md, st, wk, ms, route)
-
-
-@jit()
-def _update_task(b: int, t: int, md: Model, st: State, wk: Work, thrust: Array | None) -> None:
-    """``update_task`` (in place) as a call of its own."""
-    update_task(b, t, md, st, wk.u, st, thrust)
-
-
-@jit(inline=True)
-def _command_tasks(
-    b: int,
-    c: Local,
-    md: Model,
-    st: State,
-    wk: Work,
-    grid: Grid | None,
-    tree: Tree | None,
-    slots: Index,
-    bufs: Scratch,
-    nan_any: bool,
-) -> None:
-    """Every command task of member ``b``, in order, with scratch ``bufs``."""
-    for t in range(wk.parts.shape[1]):
-        command_task(b, t, c, md, st, wk, grid, tree, slots, bufs, nan_any)
-
-
-@jit(parallel=True)
-def _command_tasks_threaded(
-    b: int,
-    c: Local,
-    md: Model,
-    st: State,
-    wk: Work,
-    grid: Grid | None,
-    tree: Tree | None,
-    slots: Index,
-    nan_any: bool,
-) -> None:
-    """Every command task of member ``b``, spread over numba's threads."""
-    for t in numba.prange(wk.parts.shape[1]):
-        _command_task(b, int(np.int64(t)), c, md, st, wk, grid, tree, slots, scratch(), nan_any)
-
-
-@jit(inline=True)
-def _measure_tasks(
-    b: int, md: Model, st: State, wk: Work, ms: Measures, route: Array | None
-) -> None:
-    """Every measure task of member ``b``, in order."""
-    for t in range(wk.parts.shape[1]):
-        measure_task(b, t, md, st, wk, ms, route)
-
-
-@jit(parallel=True)
-def _measure_tasks_threaded(
-    b: int, md: Model, st: State, wk: Work, ms: Measures, route: Array | None
-) -> None:
-    """Every measure task of member ``b``, spread over numba's threads."""
-    for t in numba.prange(wk.parts.shape[1]):
-        _measure_task(b, int(np.int64(t)), md, st, wk, ms, route)
-
-
-@jit(inline=True)
-def _update_tasks(b: int, md: Model, st: State, wk: Work, thrust: Array | None) -> None:
-    """Step 5 of member ``b``'s UAVs, in place, task by task (``thrust`` as for
-    :func:`~uavform.engine.numba.command.update_task`)."""
-    for t in range(wk.parts.shape[1]):
-        update_task(b, t, md, st, wk.u, st, thrust)
-
-
-@jit(parallel=True)
-def _update_tasks_threaded(b: int, md: Model, st: State, wk: Work, thrust: Array | None) -> None:
-    """Step 5 of member ``b``'s UAVs, in place, tasks spread over numba's threads."""
-    for t in numba.prange(wk.parts.shape[1]):
-        _update_task(b, int(np.int64(t)), md, st, wk, thrust)
-
-
-@jit(inline=True)
-def member_commands(
-    b: int,
-    md: Model,
-    st: State,
-    wk: Work,
-    grid: Grid | None,
-    tree: Tree | None,
-    bufs: Scratch,
-    threads: int | None,
-    route: Array | None,
-) -> None:
-    """Step 4 of docs/model.md for member ``b`` (leader velocity already in ``wk.v_l``): its grid
-    of this sample (when ``grid`` is not ``None``; ``grid`` is the empty one), every UAV's
-    command and clearance (:func:`~uavform.engine.numba.command.uav_command`) and the
-    minimum separation. ``bufs``: scratch of this thread; ``route`` as for
-    :func:`~uavform.engine.numba.command.course`."""
-    slots = md.slots[md.slots_off[b] : md.slots_off[b + 1]]
-    c = local(b, md, st, wk, route)
-    nans = nan_flags(b, md, st)
-    nan_any = nans[0]
-    if grid is None:
-        _command_tasks(b, c, md, st, wk, grid, tree, slots, bufs, nan_any)
-    else:
-        now = member_grid(b, md, st, wk, slots, grid, nan_any)
-        view, _ = lend_searches(now, None)  # ``now`` lives on to min_separation, below
-        if threads is None:
-            _command_tasks(b, c, md, st, wk, view, tree, slots, bufs, nan_any)
-        else:
-            _command_tasks_threaded(b, c, md, st, wk, view, tree, slots, nan_any)
-        grid = now
-    min_separation(b, md, st, wk, slots, grid, nans, threads)
-
-
-@jit()
+# One compiled time loop serves every plain member: its searches (grid, tree), route and
+# vehicle are read from the member's row at run time, the uncommon ones calls of their own, so
+# that no batch compiles the loop again for another combination. Only ``threads`` (int | None)
+# is a type-level choice (numba drops the branches an ``is None`` rules out): one wide member's
+# UAV tasks across threads, or none. No jitted call passes a constant and ``prange`` indices
+# are made int64 (numba compiles a callee once per argument type).
+@jit(counted=False)
 def member_steps(
     b: int,
     k_lo: int,
@@ -226,116 +99,58 @@ def member_steps(
     wk: Work,
     ms: Measures,
     rec: Recorder,
-    grid: Grid | None,
-    tree: Tree | None,
-    route: Array | None,
-    thrust: Array | None,
+    tree: Tree,
     threads: int | None,
+    bufs: Scratch,
 ) -> None:
     """The time loop: samples ``k_lo … k_hi−1`` (those up to ``K_b``) of member ``b``, the
-    steps 1–5 of docs/model.md, the measures and the recording (searches, route, thrust and
-    threads as above)."""
+    steps 1–5 of docs/model.md, the measures and the recording (``tree``: the batch's
+    obstacle trees; ``threads`` as above; ``bufs``: scratch of this thread)."""
     mb = md.member[b]
-    bufs = scratch()
     o_prev, o_leader = st.o_prev, wk.o_leader
     for k in range(k_lo, min(k_hi, mb.steps + 1)):
-        references(b, k * mb.dt, md, st, wk, route)  # t as the reference forms it
-        leader_velocity(b, md, wk, route)
-        member_commands(b, md, st, wk, grid, tree, bufs, threads, route)
+        references(b, k * mb.dt, md, st, wk)  # t as the reference forms it
+        leader_velocity(b, md, wk)
+        member_commands(b, md, st, wk, tree, bufs, threads)
         if threads is None:
-            _measure_tasks(b, md, st, wk, ms, route)
+            measure_tasks(b, md, st, wk, ms)
         else:
-            _measure_tasks_threaded(b, md, st, wk, ms, route)
+            measure_tasks_threaded(b, md, st, wk, ms)
         fold(b, k, md, st, wk, ms)
-        if route is not None and mb.route_on:
-            route_fold(b, k, md, st, ms, route)
-        record(b, k, md, st, wk, rec, route, thrust)
+        if mb.route_on:
+            route_fold(b, k, md, st, ms)
+        record(b, k, md, st, wk, rec)
         if k < mb.steps:
             if threads is None:
-                _update_tasks(b, md, st, wk, thrust)
+                update_tasks(b, md, st, wk)
             else:
-                _update_tasks_threaded(b, md, st, wk, thrust)
-            advance_leader(b, md, st, wk.v_l, st, route)
+                update_tasks_threaded(b, md, st, wk)
+            advance_leader(b, md, st, wk.v_l, st)
         for i in range(o_prev.shape[1]):
             for a in range(3):
                 o_prev[b, i, a] = o_leader[b, i, a]
 
 
 @jit()
-def _lent_steps(
-    b: int, k_lo: int, k_hi: int, md: Model, st: State, wk: Work, ms: Measures,
-    rec: Recorder, grid: Grid | None, tree: Tree | None, route: Array | None,
-    thrust: Array | None, threads: int | None,
-) -> None:  # fmt: skip
-    """:func:`member_steps` on borrowed views of the records (see
-    :func:`~uavform.engine.numba.terms.borrowed`). Made here, in a call of its own: numba's
-    parallel loops cannot take them, and the search, route and thrust arguments must reach
-    ``member_steps`` as arguments for their ``is None`` branches to be dropped."""
-    md, st, wk = lend(md, st, wk)
-    ms, rec = lend_run(ms, rec)
-    grid, tree = lend_searches(grid, tree)
-    pieces = None if route is None else md.route  # the borrowed view
-    force = None if thrust is None else st.force
-    member_steps(b, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, pieces, force, threads)
-
-
-@jit()
 def _run_members(
-    members: Index,
-    k_lo: int,
-    k_hi: int,
-    md: Model,
-    st: State,
-    wk: Work,
-    ms: Measures,
-    rec: Recorder,
-    grid: Grid | None,
-    tree: Tree | None,
-    route: Array | None,
-    thrust: Array | None,
-    threads: int | None,
-) -> None:
+    members: Index, k_lo: int, k_hi: int, md: Model, st: State, wk: Work, ms: Measures,
+    rec: Recorder, tree: Tree, threads: int | None,
+) -> None:  # fmt: skip
     """:func:`member_steps` for ``members``, one after the other."""
+    bufs = scratch()
     for t in range(members.size):
-        _lent_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, thrust,
-                    threads)  # fmt: skip
+        member_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, tree, threads, bufs)
 
 
 @jit(parallel=True)
 def _run_members_threaded(
-    members: Index,
-    k_lo: int,
-    k_hi: int,
-    md: Model,
-    st: State,
-    wk: Work,
-    ms: Measures,
-    rec: Recorder,
-    grid: Grid | None,
-    tree: Tree | None,
-    route: Array | None,
-    thrust: Array | None,
-    none: None,
-) -> None:
+    members: Index, k_lo: int, k_hi: int, md: Model, st: State, wk: Work, ms: Measures,
+    rec: Recorder, tree: Tree, none: None,
+) -> None:  # fmt: skip
     """:func:`member_steps` for ``members``, spread over numba's threads (each member's own
     tasks on its thread: ``none`` is ``None``)."""
     for t in numba.prange(members.size):
-        _lent_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, thrust,
-                    none)  # fmt: skip
-
-
-def empty_grid() -> Grid:
-    """The grid argument of members that use none."""
-    i2 = np.zeros(2, np.int64)
-    return Grid(
-        0.0,
-        0,
-        i2,
-        np.zeros(1, np.int64),
-        np.zeros((1, 3), np.int64),
-        np.zeros((1, 3)),
-        np.zeros(6, np.int64),
-    )
+        member_steps(members[t], k_lo, k_hi, md, st, wk, ms, rec, tree, none, scratch())
 
 
 class Choice:
@@ -398,30 +213,16 @@ def _measures(P: BatchParams) -> Measures:
     )
 
 
-#: A group of members served by one code: ``(members, grid, tree, route, wide)``.
-Group = tuple[Index, Grid | None, Tree | None, Array | None, bool]
-
-
-def groups(md: Model, tree: Tree | None) -> list[Group]:
-    """The members of ``md`` by the code that serves them: ``(members, grid, tree, route,
-    wide)`` with the search and route arguments of :func:`member_steps`; a *wide* group is
-    one member of more than :data:`UAV_PARALLEL` UAVs on a grid, whose UAV tasks may be split
-    across threads."""
+def groups(md: Model) -> list[tuple[Index, bool]]:
+    """The members of ``md`` by how they are run: ``(members, wide)``; a *wide* group is one
+    member of more than :data:`UAV_PARALLEL` UAVs on a grid, whose UAV tasks may be split
+    across threads, the other group every other member."""
     m = md.member
     threads = numba.get_num_threads() > 1
     wide = m["use_grid"] & (m["n_real"] > UAV_PARALLEL) & threads
-    out: list[Group] = []
-    for b in np.flatnonzero(wide):
-        out.append((np.array([b], dtype=np.int64), empty_grid(),
-                    tree if m["use_tree"][b] else None, md.route if m["route_on"][b] else None,
-                    True))  # fmt: skip
-    for on_grid, on_tree, on_route in itertools.product((False, True), repeat=3):
-        sel = ~wide & (m["use_grid"] == on_grid) & (m["use_tree"] == on_tree)
-        sel &= m["route_on"] == on_route
-        if sel.any():
-            out.append((np.flatnonzero(sel).astype(np.int64), empty_grid() if on_grid else None,
-                        tree if on_tree else None, md.route if on_route else None,
-                        False))  # fmt: skip
+    out = [(np.array([b], dtype=np.int64), True) for b in np.flatnonzero(wide)]
+    if not wide.all():
+        out.append((np.flatnonzero(~wide).astype(np.int64), False))
     return out
 
 
@@ -449,27 +250,27 @@ def run_compiled(
     arrays: dict[str, Any] = {f: record[f] for f in Recorder._fields[1:]}
     rec = Recorder(np.ascontiguousarray(slot, dtype=np.int64), **arrays)
     threads = numba.get_num_threads() > 1
-    thrust = st.force if st.force.shape[0] > 0 else None  # members on the thrust-limited model
-    runs: list[tuple[Callable[..., None], tuple[Any, ...]]] = []
-    for members, grid, tree, route, wide in groups(md, prep.tree):
+    runs: list[tuple[Callable[..., None], Index]] = []
+    for members, wide in groups(md):
         if wide:
             run: Callable[..., None] = Choice(_run_members, _run_members_wide)
         elif threads and members.size >= PARALLEL_MEMBERS:
             run = _run_members_threaded
         else:
             run = _run_members
-        runs.append((run, (members, grid, tree, route)))
+        runs.append((run, members))
     K1 = P.steps + 1
     chunk = int(min(CHUNK, max(1, CHUNK_WORK // max(1, P.batch * P.count))))
     k_lo = 0
-    while k_lo < K1:  # probing a thread choice takes single samples
-        probing = any(isinstance(r, Choice) and r.probing for r, _ in runs)
-        k_hi = min(K1, k_lo + (1 if probing else chunk))
-        for run, (members, grid, tree, route) in runs:
-            run(members, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, thrust, None)
-        k_lo = k_hi
-        if progress is not None:
-            progress(k_hi, K1)
+    with compile_notice():
+        while k_lo < K1:  # probing a thread choice takes single samples
+            probing = any(isinstance(r, Choice) and r.probing for r, _ in runs)
+            k_hi = min(K1, k_lo + (1 if probing else chunk))
+            for run, members in runs:
+                run(members, k_lo, k_hi, md, st, wk, ms, rec, prep.tree, None)
+            k_lo = k_hi
+            if progress is not None:
+                progress(k_hi, K1)
     on_route = None
     if P.routes is not None:
         totals = {name: ms.totals[name] for name in RouteMeasures.TOTALS}
@@ -480,20 +281,9 @@ def run_compiled(
 
 
 def _run_members_wide(
-    members: Index,
-    k_lo: int,
-    k_hi: int,
-    md: Model,
-    st: State,
-    wk: Work,
-    ms: Measures,
-    rec: Recorder,
-    grid: Grid | None,
-    tree: Tree | None,
-    route: Array | None,
-    thrust: Array | None,
-    _: None,
-) -> None:
+    members: Index, k_lo: int, k_hi: int, md: Model, st: State, wk: Work, ms: Measures,
+    rec: Recorder, tree: Tree, _: None,
+) -> None:  # fmt: skip
     """:func:`_run_members` with the member's UAV tasks across threads."""
     threads = numba.get_num_threads()
-    _run_members(members, k_lo, k_hi, md, st, wk, ms, rec, grid, tree, route, thrust, threads)
+    _run_members(members, k_lo, k_hi, md, st, wk, ms, rec, tree, threads)

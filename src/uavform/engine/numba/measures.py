@@ -42,15 +42,12 @@ def _nan_min(best: float, x: float) -> float:
 
 
 @jit(inline=True)
-def measure_task(
-    b: int, t: int, md: Model, st: State, wk: Work, ms: Measures, route: Array | None
-) -> None:
+def measure_task(b: int, t: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
     """The per-UAV reductions of task ``t`` of member ``b`` (real UAVs only) into
     ``wk.parts[b, t]``: Σ and max ‖u_i‖ (m/s²), speed bounds (m/s), worst position (m) and
     velocity (m/s) errors, least clearance (m), contacts, and stall episodes that reach the
-    member's ``need`` samples (the run lengths in ``ms.run_len`` advance). ``route``: the
-    route pieces where members may fly routes (then the errors are measured from each slot's
-    own velocity), else ``None``."""
+    member's ``need`` samples (the run lengths in ``ms.run_len`` advance). On a route the
+    errors are measured from each slot's own velocity."""
     p, v, o, u, clear, uav_mask, run_len = (
         st.p,
         st.v,
@@ -64,7 +61,7 @@ def measure_task(
     kp, kv, need = mb.kp, mb.kv, mb.need
     l0, l1, l2 = st.p_l[b, 0], st.p_l[b, 1], st.p_l[b, 2]
     w0, w1, w2 = wk.v_l[b, 0], wk.v_l[b, 1], wk.v_l[b, 2]
-    om = 0.0 if route is None else wk.omega[b]
+    om = wk.omega[b]
     a_sum = 0.0
     a_max = s_max = e_max = ve_max = -np.inf
     s_min = c_min = np.inf
@@ -107,7 +104,7 @@ def measure_task(
     part.contacts, part.starts = contacts, starts
 
 
-@jit()
+@jit(counted=False)
 def _close_pairs(b: int, md: Model, st: State) -> int:
     """Pairs of real UAVs of member ``b`` closer than ``d_col``, over all pairs (for a member
     whose inter-UAV terms were skipped for a ``NaN`` padding slot)."""
@@ -171,14 +168,14 @@ def fold(b: int, k: int, md: Model, st: State, wk: Work, ms: Measures) -> None:
     ms.pos_err_max[k, b] = e_max
 
 
-@jit()
-def route_fold(b: int, k: int, md: Model, st: State, ms: Measures, route: Array) -> None:
+@jit(counted=False)
+def route_fold(b: int, k: int, md: Model, st: State, ms: Measures) -> None:
     """Sample ``k`` of member ``b``, which flies a route, into its route totals, as
     :func:`uavform.results.route_measures.centre_on_route` and
     :meth:`~uavform.results.route_measures.RouteMeasures.update` make them: the centre of its
     real UAVs projected onto the route within ``R_det`` of the leader, its distance from the
     path (summed and the largest, m), the first sample it is past the last waypoint and its
-    arc length at the member's last sample (m). ``route``: the batch's route pieces."""
+    arc length at the member's last sample (m)."""
     p, uav_mask, mb = st.p, md.uav_mask, md.member[b]
     c0 = c1 = c2 = 0.0
     for i in range(p.shape[1]):  # in slot order, as numpy's sum over the UAV axis
@@ -187,7 +184,7 @@ def route_fold(b: int, k: int, md: Model, st: State, ms: Measures, route: Array)
     n = float(max(mb.n_real, 1))
     c0, c1, c2 = c0 / n, c1 / n, c2 / n
     sigma_l, reach = st.sigma[b], mb.r_det
-    sigma, q, z = project(b, c0, c1, route, mb.pieces, sigma_l - reach, sigma_l + reach)
+    sigma, q, z = project(b, c0, c1, md.route, mb.pieces, sigma_l - reach, sigma_l + reach)
     cross = math.hypot(q, c2 - z)
     tot = ms.totals[b]
     tot.cross_sum += cross
@@ -199,14 +196,11 @@ def route_fold(b: int, k: int, md: Model, st: State, ms: Measures, route: Array)
 
 
 @jit(inline=True)
-def record(
-    b: int, k: int, md: Model, st: State, wk: Work, rec: Recorder, route: Array | None,
-    thrust: Array | None,
-) -> None:  # fmt: skip
+def record(b: int, k: int, md: Model, st: State, wk: Work, rec: Recorder) -> None:
     """Sample ``k`` of member ``b`` into its row of the recording, if it has one (the leader's
-    arc length too where members fly routes: ``route`` not ``None``; a thrust-limited
-    member's attitude and thrust under ``st.force`` where members may fly that model:
-    ``thrust`` not ``None``, see :func:`~uavform.engine.numba.vehicle.attitude_uav`)."""
+    arc length too where the recording holds one, that is where members fly routes; a
+    thrust-limited member's attitude and thrust under ``st.force`` where it holds those, see
+    :func:`~uavform.engine.numba.vehicle.attitude_uav`)."""
     s = rec.slot[k]
     if s < 0:
         return
@@ -222,13 +216,13 @@ def record(
         rec.leader_velocity[s, b, c] = wk.v_l[b, c]
     rec.mode[s, b] = wk.chi[b]
     rec.centre_error[s, b] = wk.e_c[b]
-    if route is not None:
+    if rec.progress.shape[0] > 0:
         rec.progress[s, b] = st.sigma[b]
-    if thrust is not None and md.member[b].kind == THRUST_LIMITED and rec.thrust.shape[0] > 0:
+    if md.member[b].kind == THRUST_LIMITED and rec.thrust.shape[0] > 0:
         record_attitude(b, s, md, st, rec)
 
 
-@jit()
+@jit(counted=False)
 def record_attitude(b: int, s: int, md: Model, st: State, rec: Recorder) -> None:
     """The attitude and thrust of thrust-limited member ``b`` under ``st.force``
     (:func:`~uavform.engine.numba.vehicle.attitude_uav`) into row ``s`` of the recording (a

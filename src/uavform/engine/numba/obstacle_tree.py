@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from uavform.engine.numba.obstacles import Obstacles, obstacle_nearest, part_push
 from uavform.engine.numba.terms import Local, jit
 
-__all__ = ["LEAF_SIZE", "STACK", "Tree", "obstacle_tree", "tree_obstacles"]
+__all__ = ["LEAF_SIZE", "STACK", "Tree", "empty_tree", "obstacle_tree", "tree_obstacles"]
 
 Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
@@ -45,6 +45,13 @@ class Tree(NamedTuple):
     start: Index  # (K,) a leaf's first entry in ``items``
     counts: Index  # (K,) and its number of obstacles
     items: Index  # (I,) obstacle indices
+
+
+def empty_tree() -> Tree:
+    """The tree argument of a batch in which no member searches a tree (never queried)."""
+    one = np.zeros(1, dtype=np.int64)
+    return Tree(np.zeros(2, dtype=np.int64), np.zeros((1, 3)), np.zeros((1, 3)), one, one, one,
+                one)  # fmt: skip
 
 
 TREE_MARGIN = 1e-9

@@ -20,11 +20,9 @@ from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
 from uavform.config.obstacle_batch import ObstacleParams
-from uavform.engine.numba.neighbours import Grid
-from uavform.engine.numba.obstacle_tree import Tree, obstacle_tree
+from uavform.engine.numba.obstacle_tree import Tree, empty_tree, obstacle_tree
 from uavform.engine.numba.obstacles import FIELDS
 from uavform.engine.numba.route import ROUTE_FIELDS
-from uavform.engine.numba.terms import borrowed, jit
 from uavform.engine.numba.vehicle import THRUST_LIMITED, trim
 from uavform.engine.state import initial_state
 from uavform.model.thrust import lag_factor
@@ -45,9 +43,6 @@ __all__ = [
     "Search",
     "State",
     "Work",
-    "lend",
-    "lend_run",
-    "lend_searches",
     "make_work",
     "pack_parts",
     "pack_route",
@@ -223,7 +218,7 @@ class Prepared(NamedTuple):
     """What :func:`prepared` packs once per ``BatchParams`` and search."""
 
     model: Model
-    tree: Tree | None  # the obstacle trees of the members with ``use_tree`` (None: no such)
+    tree: Tree  # the obstacle trees of the members with ``use_tree`` (empty: no such)
     reach: Array  # (B,) m, grid reach hints that successive samples share
 
 
@@ -254,7 +249,7 @@ def prepared(P: BatchParams, search: Search = "auto") -> Prepared:
     centers, radii = swept_bounds(P)
     model = _make_model(P, use_grid, use_tree, radii)
     tree_mask = model.mask & use_tree[:, None]
-    tree = obstacle_tree(centers, radii, tree_mask) if tree_mask.any() else None
+    tree = obstacle_tree(centers, radii, tree_mask) if tree_mask.any() else empty_tree()
     prep = Prepared(model, tree, _f64(P.d_col).copy())
     _PREPARED[key] = (weakref.ref(P), prep)
     weakref.finalize(P, _PREPARED.pop, key, None)
@@ -429,64 +424,3 @@ def start_force(P: BatchParams, member: NDArray[np.void], v: Array) -> Array:
     force = np.zeros((P.batch, P.count, 3))
     trim(member, _f64(v), force)
     return force
-
-
-# -- inside the compiled entry points: the records as borrowed views ----------------------------
-@jit(inline=True)
-def lend(md: Model, st: State, wk: Work) -> tuple[Model, State, Work]:
-    """``md``, ``st``, ``wk`` with every array :func:`~uavform.engine.numba.terms.borrowed`:
-    the first thing a compiled entry point does with the records Python passed it."""
-    b = borrowed
-    return (
-        Model(b(md.member), b(md.frame), b(md.v_shape), b(md.single_file), b(md.uav_mask),
-              b(md.part), b(md.mask), b(md.slots), b(md.slots_off), b(md.route)),
-        State(b(st.p), b(st.v), b(st.p_l), b(st.o_prev), b(st.sigma), b(st.force)),
-        Work(b(wk.part), b(wk.frame), b(wk.tangent), b(wk.rate), b(wk.omega), b(wk.chi),
-             b(wk.o_leader), b(wk.offset), b(wk.e_c), b(wk.v_l), b(wk.u), b(wk.clear),
-             b(wk.min_sep), b(wk.reach), b(wk.parts)),
-    )  # fmt: skip
-
-
-@jit(inline=True)
-def lend_run(ms: Measures, rec: Recorder) -> tuple[Measures, Recorder]:
-    """:func:`lend` for the measures and the recording."""
-    b = borrowed
-    return (
-        Measures(b(ms.totals), b(ms.run_len), b(ms.mode), b(ms.pos_err_max)),
-        Recorder(b(rec.slot), b(rec.position), b(rec.velocity), b(rec.command), b(rec.offset),
-                 b(rec.leader_position), b(rec.leader_velocity), b(rec.mode),
-                 b(rec.centre_error), b(rec.progress), b(rec.attitude), b(rec.thrust)),
-    )  # fmt: skip
-
-
-@jit(inline=True)
-def lend_searches(grid: Grid | None, tree: Tree | None) -> tuple[Grid | None, Tree | None]:
-    """:func:`lend` for the search arguments (``None`` stays ``None``)."""
-    b = borrowed
-    g = (
-        None
-        if grid is None
-        else Grid(
-            grid.inv_h,
-            grid.tmask,
-            b(grid.start),
-            b(grid.items),
-            b(grid.icell),
-            b(grid.ipos),
-            b(grid.box),
-        )
-    )
-    t = (
-        None
-        if tree is None
-        else Tree(
-            b(tree.node_off),
-            b(tree.lo),
-            b(tree.hi),
-            b(tree.child),
-            b(tree.start),
-            b(tree.counts),
-            b(tree.items),
-        )
-    )
-    return g, t  # fmt: skip

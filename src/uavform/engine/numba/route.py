@@ -137,7 +137,7 @@ def _candidate(b: int, i: int, x: float, y: float, rt: Array, count: int) -> tup
     return start + t, span
 
 
-@jit(inline=True)
+@jit(counted=False)
 def project(
     b: int, x: float, y: float, rt: Array, count: int, lo: float, hi: float
 ) -> tuple[float, float, float]:
@@ -160,7 +160,7 @@ def project(
     return s_best, g0 * -(t1 / flat) + g1 * (t0 / flat), z_best
 
 
-@jit(inline=True)
+@jit(counted=False)
 def _part_route_sides(
     b: int, j: int, k: int, pt: Array, rt: Array, count: int, sigma_l: float, reach: float,
     lateral: float,
@@ -189,7 +189,7 @@ def _part_route_sides(
                       radius, hz, reach, lateral)  # fmt: skip
 
 
-@jit()
+@jit(counted=False)
 def route_sides(
     b: int, ob: Obstacles, rt: Array, count: int, sigma_l: float, reach: float, lateral: float
 ) -> tuple[bool, bool]:
@@ -212,7 +212,7 @@ def route_sides(
     return left, right
 
 
-@jit()
+@jit(counted=False)
 def route_course(
     b: int, sigma: float, rt: Array, count: int, frame: Array, tangent: Array, rate: Array
 ) -> None:
@@ -230,7 +230,7 @@ def route_course(
     rate[b] = route_turn_rate(b, sigma, rt, count)
 
 
-@jit()
+@jit(counted=False)
 def route_advance(
     b: int, sigma: float, w0: float, w1: float, w2: float, dt: float, rt: Array, count: int
 ) -> tuple[float, float, float, float]:

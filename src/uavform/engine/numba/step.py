@@ -22,18 +22,24 @@ disk); it raises ``ImportError`` when numba is missing, which the engine's ``"au
 
 from __future__ import annotations
 
+import contextlib
 import weakref
 from collections.abc import Callable
-from typing import Any
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from uavform.config.batch import BatchParams
-from uavform.engine.numba.command import advance_leader, references, scratch, update_task
-from uavform.engine.numba.loop import Choice, groups, member_commands
-from uavform.engine.numba.neighbours import Grid
+from uavform.engine.numba.command import (
+    Scratch,
+    advance_leader,
+    references,
+    scratch,
+    update_task,
+)
+from uavform.engine.numba.loop import Choice, groups
+from uavform.engine.numba.notice import compile_notice
 from uavform.engine.numba.obstacle_tree import Tree
 from uavform.engine.numba.records import (
     ALL_PAIRS_OBSTACLES,
@@ -44,12 +50,11 @@ from uavform.engine.numba.records import (
     Search,
     State,
     Work,
-    lend,
-    lend_searches,
     make_work,
     prepared,
     start_force,
 )
+from uavform.engine.numba.tasks import member_commands
 from uavform.engine.numba.terms import jit
 from uavform.engine.numba.vehicle import THRUST_LIMITED, attitudes
 from uavform.engine.sample import Sample
@@ -76,114 +81,64 @@ Index = NDArray[np.int64]
 PARALLEL_WORK = 20_000
 
 
-@jit()
-def _references(
-    members: Index, times: Array, md: Model, st: State, wk: Work, route: Array | None
-) -> None:
+@jit(counted=False)
+def _references(members: Index, times: Array, md: Model, st: State, wk: Work) -> None:
     """Steps 1–3 (up to the leader speed) of ``members`` at ``times`` s ``(B,)`` into ``wk``,
-    one after the other (``route``: the route pieces, ``None`` when no member flies one)."""
+    one after the other."""
     for t in range(members.size):
-        references(members[t], times[members[t]], md, st, wk, route)
+        references(members[t], times[members[t]], md, st, wk)
 
 
 @jit(parallel=True)
-def _references_threaded(
-    members: Index, times: Array, md: Model, st: State, wk: Work, route: Array | None
-) -> None:
+def _references_threaded(members: Index, times: Array, md: Model, st: State, wk: Work) -> None:
     """Steps 1–3 of ``members``, spread over numba's threads."""
     for t in numba.prange(members.size):
-        _member_references(members[t], times[members[t]], md, st, wk, route)
+        _member_references(members[t], times[members[t]], md, st, wk)
 
 
-@jit()
-def _member_references(
-    b: int, t: float, md: Model, st: State, wk: Work, route: Array | None
-) -> None:
+@jit(counted=False)
+def _member_references(b: int, t: float, md: Model, st: State, wk: Work) -> None:
     """:func:`~uavform.engine.numba.command.references` as a call of its own (a ``prange``
-    body must not have it inlined, see :mod:`uavform.engine.numba.loop`)."""
-    references(b, t, md, st, wk, route)
+    body must not have it inlined, see :mod:`uavform.engine.numba.tasks`)."""
+    references(b, t, md, st, wk)
 
 
 @jit()
 def _commands(
-    members: Index,
-    md: Model,
-    st: State,
-    wk: Work,
-    grid: Grid | None,
-    tree: Tree | None,
-    route: Array | None,
-    threads: int | None,
+    members: Index, md: Model, st: State, wk: Work, tree: Tree, threads: int | None
 ) -> None:
-    """Step 4 of ``members`` (searches, route and threads as for
+    """Step 4 of ``members`` (tree and threads as for
     :func:`uavform.engine.numba.loop.member_steps`)."""
+    bufs = scratch()
     for t in range(members.size):
-        _lent_commands(members[t], md, st, wk, grid, tree, route, threads)
+        _member_commands(members[t], md, st, wk, tree, threads, bufs)
 
 
 @jit(parallel=True)
 def _commands_threaded(
-    members: Index,
-    md: Model,
-    st: State,
-    wk: Work,
-    grid: Grid | None,
-    tree: Tree | None,
-    route: Array | None,
-    none: None,
+    members: Index, md: Model, st: State, wk: Work, tree: Tree, none: None
 ) -> None:
     """Step 4 of ``members``, spread over numba's threads (``none`` is ``None``)."""
     for t in numba.prange(members.size):
-        _lent_commands(members[t], md, st, wk, grid, tree, route, none)
+        _member_commands(members[t], md, st, wk, tree, none, scratch())
 
 
-@jit()
-def _lent_commands(
-    b: int,
-    md: Model,
-    st: State,
-    wk: Work,
-    grid: Grid | None,
-    tree: Tree | None,
-    route: Array | None,
-    threads: int | None,
-) -> None:
-    """:func:`member_commands` of member ``b`` on borrowed views of the records (see
-    :func:`uavform.engine.numba.loop._lent_steps` for why here)."""
-    md, st, wk = lend(md, st, wk)
-    grid, tree = lend_searches(grid, tree)
-    pieces = None if route is None else md.route  # the borrowed view
-    _member_commands(b, md, st, wk, grid, tree, pieces, threads)
-
-
-@jit()
+@jit(counted=False)
 def _member_commands(
-    b: int,
-    md: Model,
-    st: State,
-    wk: Work,
-    grid: Grid | None,
-    tree: Tree | None,
-    route: Array | None,
-    threads: int | None,
+    b: int, md: Model, st: State, wk: Work, tree: Tree, threads: int | None, bufs: Scratch
 ) -> None:
-    """Step 4 of member ``b`` with scratch of its own."""
-    member_commands(b, md, st, wk, grid, tree, scratch(), threads, route)
+    """Step 4 of member ``b`` with scratch ``bufs``."""
+    member_commands(b, md, st, wk, tree, bufs, threads)
 
 
-@jit()
-def _advance(
-    md: Model, st: State, u: Array, v_l: Array, out: State, route: Array | None,
-    thrust: Array | None,
-) -> None:  # fmt: skip
+@jit(counted=False)
+def _advance(md: Model, st: State, u: Array, v_l: Array, out: State) -> None:
     """Step 5 of every member under command ``u`` ``(B, N, 3)`` m/s² and leader velocity
-    ``v_l`` ``(B, 3)`` m/s, from ``st`` into ``out`` (a leader on a route along it; ``route``
-    the route pieces, ``None`` when no member flies one; ``thrust`` ``st.force``, ``None``
-    when no member flies the thrust-limited model)."""
+    ``v_l`` ``(B, 3)`` m/s, from ``st`` into ``out`` (a leader on a route along it)."""
     for b in range(st.p.shape[0]):
         for t in range(-(-st.p.shape[1] // TASK_UAVS)):
-            update_task(b, t, md, st, u, out, thrust)
-        advance_leader(b, md, st, v_l, out, route)
+            update_task(b, t, md, st, u, out)
+        advance_leader(b, md, st, v_l, out)
 
 
 def _f64(a: Array) -> Array:
@@ -191,12 +146,9 @@ def _f64(a: Array) -> Array:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-def _wide(
-    members: Index, md: Model, st: State, wk: Work, grid: Grid | None, tree: Tree | None,
-    route: Array | None, _: None,
-) -> None:  # fmt: skip
+def _wide(members: Index, md: Model, st: State, wk: Work, tree: Tree, _: None) -> None:
     """:func:`_commands` with the member's UAV tasks across threads."""
-    _commands(members, md, st, wk, grid, tree, route, numba.get_num_threads())
+    _commands(members, md, st, wk, tree, numba.get_num_threads())
 
 
 class _Plan:
@@ -212,17 +164,25 @@ class _Plan:
         self.references: Callable[..., None] = (
             Choice(_references, _references_threaded) if spread else _references
         )
-        #: The route pieces where some member flies a route (``None``: no route code runs).
-        self.route = md.route if bool(md.member["route_on"].any()) else None
-        self.runs: list[tuple[Callable[..., None], tuple[Any, ...]]] = []
-        for members, grid, tree, route, wide in groups(md, prep.tree):
+        self.tree = prep.tree
+        self.runs: list[tuple[Callable[..., None], Index]] = []
+        for members, wide in groups(md):
             if wide:
                 run: Callable[..., None] = Choice(_commands, _wide)
             elif spread and members.size > 1:
                 run = Choice(_commands, _commands_threaded)
             else:
                 run = _commands
-            self.runs.append((run, (members, grid, tree, route)))
+            self.runs.append((run, members))
+        #: Calls left that may compile a kernel (a thread choice probes both kernels first).
+        self.fresh = 2 * Choice.PROBE + 2
+
+    def notice(self) -> contextlib.AbstractContextManager[None]:
+        """:func:`~uavform.engine.numba.warm.compile_notice` while calls may still compile."""
+        if self.fresh <= 0:
+            return contextlib.nullcontext()
+        self.fresh -= 1
+        return compile_notice()
 
 
 def _work(md: Model) -> int:
@@ -275,18 +235,19 @@ def sample(
     st = State(_f64(p), _f64(v), _f64(p_l), _f64(o_prev), sigma, np.zeros((0, 0, 3)))
     wk = make_work(P, prep.reach, md)
     times = ks * P.dt  # as the reference forms t
-    plan.references(np.arange(P.batch, dtype=np.int64), _f64(times), md, st, wk, plan.route)
-    speed = leader_speed(wk.e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)
-    wk.v_l[:] = speed[:, None] * wk.tangent
-    slot = None
-    if P.routes is not None:  # the slots' rigid-body velocity, where the followers track it
-        assert P.slot_velocity is not None  # set with the routes
-        wk.omega[:] = np.where(P.slot_velocity, speed * wk.rate, 0.0)
-        frame = (wk.frame[:, 0], wk.frame[:, 1], wk.frame[:, 2])
-        course = Course(frame, wk.tangent, sigma, wk.rate, P.routes)
-        slot = slot_velocity(course, P.slot_velocity, speed, wk.v_l, wk.offset)
-    for run, (members, grid, tree, route) in plan.runs:
-        run(members, md, st, wk, grid, tree, route, None)
+    with plan.notice():  # it may compile: numpy runs between the kernels
+        plan.references(np.arange(P.batch, dtype=np.int64), _f64(times), md, st, wk)
+        speed = leader_speed(wk.e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)
+        wk.v_l[:] = speed[:, None] * wk.tangent
+        slot = None
+        if P.routes is not None:  # the slots' rigid-body velocity, where the followers track it
+            assert P.slot_velocity is not None  # set with the routes
+            wk.omega[:] = np.where(P.slot_velocity, speed * wk.rate, 0.0)
+            frame = (wk.frame[:, 0], wk.frame[:, 1], wk.frame[:, 2])
+            course = Course(frame, wk.tangent, sigma, wk.rate, P.routes)
+            slot = slot_velocity(course, P.slot_velocity, speed, wk.v_l, wk.offset)
+        for run, members in plan.runs:
+            run(members, md, st, wk, plan.tree, None)
     return Sample(
         mode=wk.chi,
         offset_leader=wk.o_leader,
@@ -324,8 +285,8 @@ def advance_state(
     st = State(_f64(p), _f64(v), _f64(p_l), np.zeros((0, 0, 3)), sigma, f)
     out = State(np.empty_like(st.p), np.empty_like(st.v), np.empty_like(st.p_l), st.o_prev,
                 np.empty_like(sigma), np.empty_like(f))  # fmt: skip
-    thrust = f if f.shape[0] > 0 else None
-    _advance(md, st, _f64(command), _f64(leader_velocity), out, _plan(P, prep).route, thrust)
+    with _plan(P, prep).notice():
+        _advance(md, st, _f64(command), _f64(leader_velocity), out)
     return out
 
 

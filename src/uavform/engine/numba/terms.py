@@ -27,14 +27,12 @@ from typing import Any, NamedTuple, TypeVar, cast
 
 import numba
 import numpy as np
-from numba.core.extending import intrinsic
 from numpy.typing import NDArray
 
 from uavform.model.forces import MAX_REPULSION
 
 __all__ = [
     "Local",
-    "borrowed",
     "collisions_all_pairs",
     "dot3",
     "jit",
@@ -54,55 +52,33 @@ Index = NDArray[np.int64]
 Vec = tuple[float, float, float]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
-_A = TypeVar("_A")
 
 
-def jit(*, parallel: bool = False, inline: bool = False) -> Callable[[_F], _F]:
+def jit(
+    *, parallel: bool = False, inline: bool = False, counted: bool = True
+) -> Callable[[_F], _F]:
     """``numba.njit`` with disk caching and numpy's error model (``1/0 = inf``, no raise).
 
     Compiles lazily on the first call; typed as the identity so mypy keeps the signature.
     ``inline`` inlines the function into its callers in numba's IR, which spares the
     per-call cost of passing many arrays in hot loops.
+
+    ``counted=False`` compiles without numba's reference counting (its runtime, NRT): the
+    function then allocates nothing and only indexes arrays its caller owns, and no array it
+    takes out of a record or passes on costs a call. Every hot kernel is compiled so: a
+    counted kernel made hundreds of calls per member and sample to ``NRT_incref`` and
+    ``NRT_decref``, each spilling the live floating-point registers (about half a small
+    member's time). A counted function — one that allocates, such as a grid build or scratch
+    — is called from an uncounted one as any other, and frees what it made before it returns.
     """
-    return cast(
-        Callable[[_F], _F],
-        numba.njit(
-            cache=True,
-            parallel=parallel,
-            error_model="numpy",
-            inline="always" if inline else "never",
-        ),
-    )
-
-
-@intrinsic
-def _borrowed(typingctx: Any, arr: Any) -> Any:
-    """The array ``arr`` without its reference count (a view whose meminfo is null)."""
-
-    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-        """LLVM for the view: the source array's fields, meminfo and parent null."""
-        src = context.make_array(sig.args[0])(context, builder, value=args[0])
-        dst = context.make_array(sig.return_type)(context, builder)
-        context.populate_array(
-            dst,
-            data=src.data,
-            shape=src.shape,
-            strides=src.strides,
-            itemsize=src.itemsize,
-            meminfo=None,
-            parent=None,
-        )
-        return dst._getvalue()
-
-    return arr(arr), codegen
-
-
-#: ``borrowed(a)``: the array ``a`` as a view that numba does not reference-count. numba
-#: counts references to every array it takes out of a record or slices, with an atomic
-#: operation each time, and its pruning of those counts misses many in branchy loops (half
-#: the time of a small member went there); a borrowed view's counts are a null test. Only
-#: for arrays whose owner outlives the compiled call: the records Python passes in.
-borrowed = cast(Callable[[_A], _A], _borrowed)
+    options: dict[str, Any] = {
+        "cache": True,
+        "parallel": parallel,
+        "error_model": "numpy",
+        "inline": "always" if inline else "never",
+        "_nrt": counted,  # numba's own option, not in its stubs
+    }
+    return cast(Callable[[_F], _F], numba.njit(**options))
 
 
 class Local(NamedTuple):

@@ -1,0 +1,70 @@
+"""Saying "compiling …" on stderr while numba compiles, terminal or not.
+
+Contract: :func:`compile_notice` is a context manager; when a numba compilation starts inside
+it (numba's ``numba:compile`` event, which a load from the disk cache does not raise), it
+prints one line on its stream (stderr) and, when the context ends, how long the compiling
+took. Nested notices speak once. Used around every compiled entry point of the engine.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+import sys
+import time
+from collections.abc import Iterator
+from typing import TextIO
+
+from numba.core import event
+
+__all__ = ["compile_notice"]
+
+#: Whether a :func:`compile_notice` is active in this context (an inner one then says nothing).
+_NOTICING: contextvars.ContextVar[bool] = contextvars.ContextVar("noticing", default=False)
+
+
+class _Notice(event.Listener):
+    """Prints one line when the first compilation inside it starts, and how long it took."""
+
+    def __init__(self, what: str, stream: TextIO) -> None:
+        self.what, self.stream = what, stream
+        self.depth, self.started = 0, 0.0
+        self.compiled = False
+
+    def on_start(self, e: event.Event) -> None:
+        """A compilation starts (nested ones count once)."""
+        if self.depth == 0 and not self.compiled:
+            self.compiled, self.started = True, time.perf_counter()
+            print(
+                f"compiling {self.what} (once: numba keeps them in its cache; the first "
+                "compile takes about a minute on two cores, see docs/performance.md) …",
+                file=self.stream,
+                flush=True,
+            )
+        self.depth += 1
+
+    def on_end(self, e: event.Event) -> None:
+        """A compilation ends."""
+        self.depth -= 1
+
+
+@contextlib.contextmanager
+def compile_notice(
+    what: str = "the compiled kernels", stream: TextIO | None = None
+) -> Iterator[None]:
+    """Within this context, say on ``stream`` (stderr) when numba starts compiling — whether
+    or not it is a terminal — and how long the compiling took, once it is done. Inside
+    another notice, this one says nothing (the outer one speaks for both)."""
+    if _NOTICING.get():
+        yield
+        return
+    notice = _Notice(what, sys.stderr if stream is None else stream)
+    token = _NOTICING.set(True)
+    try:
+        with event.install_listener("numba:compile", notice):
+            yield
+    finally:
+        _NOTICING.reset(token)
+    if notice.compiled:
+        took = time.perf_counter() - notice.started
+        print(f"compiled {what} in {took:.0f} s", file=notice.stream, flush=True)

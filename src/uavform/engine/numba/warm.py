@@ -1,0 +1,120 @@
+"""Compiling the compiled backend ahead of use, knowing whether it is compiled, and saying so.
+
+Contract: numba compiles a kernel on its first call and keeps the machine code in its disk
+cache, so a kernel costs its compile once per installation (tens of seconds on two cores) and
+a cache load (well under a second) after that. :func:`kernels_cached` says whether the
+whole-run loop is in the cache already; :func:`compile_notice`
+(:mod:`uavform.engine.numba.notice`) says "compiling …" on stderr when a call inside it
+compiles; :func:`warm` compiles every kernel a built-in path flies — the whole-run loop, the
+per-sample kernels of the stepper and the learning environments, and the threaded versions —
+by flying tiny batches. ``python -m uavform.engine.numba.warm`` runs it (the command line
+starts it in the background after a first run it flew on numpy; the tests run it before
+their workers start, so that no two of them compile the same kernel). Importing this module
+compiles nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+from typing import Any
+
+from uavform.engine.numba import loop
+from uavform.engine.numba.notice import compile_notice
+
+__all__ = ["PARTS", "compile_notice", "kernels_cached", "start_background_warm", "warm"]
+
+#: What :func:`warm` compiles, by part: ``loop`` the whole-run loop (every plain scenario
+#: flies it), ``step`` the per-sample kernels (stepper, learning environments), ``threads``
+#: the kernels that spread members or one member's UAVs over threads.
+PARTS = ("loop", "step", "threads")
+
+#: Set to ``0`` to keep the command line from compiling in the background.
+BACKGROUND_ENV = "UAVFORM_BACKGROUND_COMPILE"
+
+
+def kernels_cached() -> bool:
+    """Whether numba's disk cache holds the whole-run loop compiled from this source (then a
+    compiled run loads it in under a second; else its first call compiles it). Reads numba's
+    cache index, which it keeps stamped with the source file's time and size."""
+    try:
+        index = loop.member_steps._cache._cache_file._load_index()  # type: ignore[attr-defined]
+    except (AttributeError, OSError):  # another numba's layout, or no cache to read
+        return False
+    return bool(index)
+
+
+def warm(parts: tuple[str, ...] = PARTS) -> None:
+    """Compile (or load from the cache) the kernels of ``parts`` (see :data:`PARTS`) by
+    flying tiny batches."""
+    import uavform
+
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown:
+        raise ValueError(f"`parts`: unknown {', '.join(unknown)} (known: {', '.join(PARTS)})")
+    sc = uavform.load_scenario("paper", {"simulation.duration": 0.02})
+    if "loop" in parts:
+        uavform.simulate(sc, backend="numba", metrics_only=True)
+    if "step" in parts:
+        stepper = uavform.make_stepper([sc], backend="numba")
+        stepper.reset()
+        stepper.step()
+    if "threads" in parts:
+        _warm_threads(sc)
+
+
+def _warm_threads(sc: Any) -> None:
+    """The threaded kernels: members spread over threads (a batch of many), and one member's
+    UAV tasks across threads (a member of more than ``UAV_PARALLEL`` UAVs on its grid)."""
+    import numba
+
+    import uavform
+
+    if numba.get_num_threads() < 2:
+        return  # one thread: the threaded kernels never run
+    uavform.simulate_batch([sc] * loop.PARALLEL_MEMBERS, backend="numba", metrics_only=True)
+    stepper = uavform.make_stepper([sc] * 64, backend="numba")
+    stepper.reset()
+    stepper.step()
+    wide = uavform.load_scenario(
+        "swarm", {"formation.count": loop.UAV_PARALLEL + 1, "simulation.duration": 0.02}
+    )
+    uavform.simulate(wide, backend="numba", metrics_only=True)
+
+
+def start_background_warm() -> int | None:
+    """Start ``python -m uavform.engine.numba.warm`` detached (it outlives this process and
+    prints nothing), unless :data:`BACKGROUND_ENV` is ``0``; returns its process id, or
+    ``None`` when none was started."""
+    if os.environ.get(BACKGROUND_ENV, "1") == "0":
+        return None
+    try:
+        child = subprocess.Popen(
+            [sys.executable, "-m", "uavform.engine.numba.warm", "--parts", "loop,step"],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+    except OSError:
+        return None
+    return child.pid
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m uavform.engine.numba.warm [--parts loop,step,threads]``."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--parts", default=",".join(PARTS), help="comma-separated: " + ", ".join(PARTS)
+    )
+    args = parser.parse_args(argv)
+    parts = tuple(p for p in args.parts.split(",") if p)
+    with compile_notice():
+        warm(parts)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,126 @@
+"""A first run while numba's kernels are not compiled: numpy flies it, the compile starts in
+the background, and stderr says both; compiling says "compiling …" on stderr."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numba
+import pytest
+
+from uavform import load_scenario
+from uavform.cli import first_run
+from uavform.cli.main import main
+from uavform.engine.numba import warm
+
+SHORT = ["--set", "simulation.duration=1.0", "--no-figures", "--no-replay"]
+
+
+@pytest.fixture
+def cold(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """The kernels as if not compiled yet; the background compile recorded, not started."""
+    started: list[str] = []
+
+    def start() -> int:
+        started.append("warm")
+        return 4242
+
+    monkeypatch.setattr(warm, "kernels_cached", lambda: False)
+    monkeypatch.setattr(warm, "start_background_warm", start)
+    return started
+
+
+def test_a_small_first_run_flies_numpy_and_compiles_in_the_background(
+    cold: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert first_run.pick_backend(load_scenario("paper"), "auto") == "numpy"
+    assert cold == ["warm"]
+    err = capsys.readouterr().err
+    assert "flies on numpy" in err and "process 4242" in err and "--backend numba" in err
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_an_engine_asked_for_is_the_engine_taken(cold: list[str], backend: str) -> None:
+    assert first_run.pick_backend(load_scenario("paper"), backend) == backend
+    assert cold == []
+
+
+def test_a_run_numpy_would_fly_slowly_waits_for_the_compile(cold: list[str]) -> None:
+    sc = load_scenario("swarm", {"formation.count": 2000})
+    assert first_run.numpy_seconds(sc) > first_run.NUMPY_BUDGET
+    assert first_run.pick_backend(sc, "auto") == "auto"
+    assert cold == []
+
+
+def test_compiled_kernels_and_custom_controllers_are_left_alone(
+    monkeypatch: pytest.MonkeyPatch, cold: list[str]
+) -> None:
+    sc = load_scenario("paper")
+    assert first_run.pick_backend(sc, "auto", custom=True) == "auto"
+    monkeypatch.setattr(warm, "kernels_cached", lambda: True)
+    assert first_run.pick_backend(sc, "auto") == "auto"
+    assert cold == []
+
+
+def test_the_numpy_estimate_grows_with_samples_uavs_and_obstacles() -> None:
+    base = first_run.numpy_seconds(load_scenario("paper"))
+    longer = first_run.numpy_seconds(load_scenario("paper", {"simulation.duration": 64.0}))
+    more = first_run.numpy_seconds(load_scenario("paper", {"formation.count": 50}))
+    crowded = first_run.numpy_seconds(load_scenario("pole-forest"))
+    assert longer == pytest.approx(2 * base, rel=1e-3)
+    assert more > 1.5 * base
+    assert crowded > first_run.numpy_seconds(
+        load_scenario("pole-forest", {"simulation.duration": 1.0})
+    )
+
+
+def test_uavform_run_records_the_engine_that_flew(
+    cold: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["run", "paper", "--out", str(tmp_path / "r"), *SHORT]) == 0
+    metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    assert metrics["provenance"]["backend"] == "numpy"
+    assert "flies on numpy" in capsys.readouterr().err
+
+
+def test_a_compile_says_so_once_and_how_long_it_took() -> None:
+    @numba.njit  # a function of this test's own: its first call compiles
+    def twice(x: float) -> float:
+        return 2.0 * x
+
+    out = io.StringIO()
+    with warm.compile_notice("a test kernel", out):
+        assert twice(1.5) == 3.0
+        assert twice(2.5) == 5.0
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 2
+    assert lines[0].startswith("compiling a test kernel")
+    assert lines[1].startswith("compiled a test kernel in")
+    quiet = io.StringIO()
+    with warm.compile_notice("a test kernel", quiet):
+        twice(3.5)  # compiled already: nothing to say
+    assert quiet.getvalue() == ""
+
+
+def test_the_warm_up_leaves_the_whole_run_loop_in_the_cache() -> None:
+    warm.warm(("loop",))  # the test session's warm-up did it already: a cache load
+    assert warm.kernels_cached()
+
+
+def test_warm_refuses_an_unknown_part() -> None:
+    with pytest.raises(ValueError, match="unknown everything"):
+        warm.warm(("everything",))
+
+
+def test_a_notice_inside_another_says_nothing() -> None:
+    @numba.njit
+    def thrice(x: float) -> float:
+        return 3.0 * x
+
+    outer, inner = io.StringIO(), io.StringIO()
+    with warm.compile_notice("outer", outer), warm.compile_notice("inner", inner):
+        assert thrice(1.0) == 3.0
+    assert outer.getvalue().startswith("compiling outer")
+    assert inner.getvalue() == ""
