@@ -25,15 +25,18 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     """Compile the compiled backend's kernels once, before any test (and, under xdist, in
     the controller before its workers start): every worker then loads them from numba's disk
     cache instead of compiling the same kernels at the same time. Two processes share the
-    work (the whole-run loop and its threaded versions here, the per-sample kernels in a
-    child). Nothing is tested here: a kernel that fails to compile fails its tests."""
+    work (the whole-run loop and the threaded batches here; the per-sample kernels and one
+    member's UAVs across threads in a child). Nothing is tested here: a kernel that fails to
+    compile fails its tests."""
     if hasattr(session.config, "workerinput"):  # an xdist worker: the controller did it
         return
     try:
         from uavform.engine.numba import warm
     except ImportError:  # no numba: the tests of the compiled backend skip or say why
         return
-    child = subprocess.Popen([sys.executable, "-m", "uavform.engine.numba.warm", "--parts", "step"])
+    child = subprocess.Popen(
+        [sys.executable, "-m", "uavform.engine.numba.warm", "--parts", "step,wide"]
+    )
     try:
         with warm.compile_notice("the compiled kernels for the tests"):
             warm.warm(("loop", "threads"))

@@ -235,7 +235,7 @@ def uav_command(
     ob: Obstacles,
     uav_mask: Mask,
     grid: Grid | None,
-    tree: Tree,
+    tree: Tree | None,
     slots: Index,
     bufs: Scratch,
     nan_any: bool,
@@ -253,7 +253,8 @@ def uav_command(
     compiles one version for each and drops the branch not taken: the grid's is compiled in
     :func:`~uavform.engine.numba.tasks.grid_commands` only); ``tree`` the batch's obstacle
     trees, searched (a call of its own) where the member's ``use_tree`` says so, else every
-    obstacle is taken.
+    obstacle is taken; ``None`` where no member of the batch searches (then neither search
+    is compiled).
 
     ``NaN`` positions spread as in the reference, whose sums multiply a zero magnitude by a
     ``NaN`` direction: one ``NaN`` UAV makes every inter-UAV term ``NaN``, and its own
@@ -269,7 +270,7 @@ def uav_command(
     elif x0 != x0 or x1 != x1 or x2 != x2:
         f0, f1, f2 = np.nan, np.nan, np.nan
         cl = np.nan if mb.m_real > 0 else np.inf
-    elif not mb.use_tree:
+    elif tree is None or not mb.use_tree:
         f0, f1, f2, cl = obstacles_all_pairs(x0, x1, x2, b, ob, c)
     else:
         f0, f1, f2, cl = tree_obstacles(
@@ -296,7 +297,7 @@ def command_task(
     st: State,
     wk: Work,
     grid: Grid | None,
-    tree: Tree,
+    tree: Tree | None,
     slots: Index,
     bufs: Scratch,
     nan_any: bool,

@@ -85,9 +85,10 @@ UAV_PARALLEL = 1024
 
 # One compiled time loop serves every plain member: its searches (grid, tree), route and
 # vehicle are read from the member's row at run time, the uncommon ones calls of their own, so
-# that no batch compiles the loop again for another combination. Only ``threads`` (int | None)
-# is a type-level choice (numba drops the branches an ``is None`` rules out): one wide member's
-# UAV tasks across threads, or none. No jitted call passes a constant and ``prange`` indices
+# that no batch compiles the loop again for another combination. Two choices are type-level
+# (numba drops the branches an ``is None`` rules out): ``tree`` None where no member searches
+# (the searches are half of the compile) and ``threads`` (int | None): one wide member's UAV
+# tasks across threads, or none. No jitted call passes a constant and ``prange`` indices
 # are made int64 (numba compiles a callee once per argument type).
 @jit(counted=False)
 def member_steps(
@@ -99,7 +100,7 @@ def member_steps(
     wk: Work,
     ms: Measures,
     rec: Recorder,
-    tree: Tree,
+    tree: Tree | None,
     threads: int | None,
     bufs: Scratch,
 ) -> None:
@@ -134,7 +135,7 @@ def member_steps(
 @jit()
 def _run_members(
     members: Index, k_lo: int, k_hi: int, md: Model, st: State, wk: Work, ms: Measures,
-    rec: Recorder, tree: Tree, threads: int | None,
+    rec: Recorder, tree: Tree | None, threads: int | None,
 ) -> None:  # fmt: skip
     """:func:`member_steps` for ``members``, one after the other."""
     bufs = scratch()
@@ -145,7 +146,7 @@ def _run_members(
 @jit(parallel=True)
 def _run_members_threaded(
     members: Index, k_lo: int, k_hi: int, md: Model, st: State, wk: Work, ms: Measures,
-    rec: Recorder, tree: Tree, none: None,
+    rec: Recorder, tree: Tree | None, none: None,
 ) -> None:  # fmt: skip
     """:func:`member_steps` for ``members``, spread over numba's threads (each member's own
     tasks on its thread: ``none`` is ``None``)."""
@@ -259,6 +260,7 @@ def run_compiled(
         else:
             run = _run_members
         runs.append((run, members))
+    tree = prep.searches
     K1 = P.steps + 1
     chunk = int(min(CHUNK, max(1, CHUNK_WORK // max(1, P.batch * P.count))))
     k_lo = 0
@@ -267,7 +269,7 @@ def run_compiled(
             probing = any(isinstance(r, Choice) and r.probing for r, _ in runs)
             k_hi = min(K1, k_lo + (1 if probing else chunk))
             for run, members in runs:
-                run(members, k_lo, k_hi, md, st, wk, ms, rec, prep.tree, None)
+                run(members, k_lo, k_hi, md, st, wk, ms, rec, tree, None)
             k_lo = k_hi
             if progress is not None:
                 progress(k_hi, K1)
@@ -282,7 +284,7 @@ def run_compiled(
 
 def _run_members_wide(
     members: Index, k_lo: int, k_hi: int, md: Model, st: State, wk: Work, ms: Measures,
-    rec: Recorder, tree: Tree, _: None,
+    rec: Recorder, tree: Tree | None, _: None,
 ) -> None:  # fmt: skip
     """:func:`_run_members` with the member's UAV tasks across threads."""
     threads = numba.get_num_threads()

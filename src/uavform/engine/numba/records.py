@@ -221,6 +221,13 @@ class Prepared(NamedTuple):
     tree: Tree  # the obstacle trees of the members with ``use_tree`` (empty: no such)
     reach: Array  # (B,) m, grid reach hints that successive samples share
 
+    @property
+    def searches(self) -> Tree | None:
+        """The kernels' tree argument: the obstacle trees where some member searches a grid
+        or a tree, else ``None`` (then the kernels are compiled without either search)."""
+        m = self.model.member
+        return self.tree if bool((m["use_grid"] | m["use_tree"]).any()) else None
+
 
 _PREPARED: dict[tuple[int, str], tuple[weakref.ref[BatchParams], Prepared]] = {}
 

@@ -105,7 +105,7 @@ def _member_references(b: int, t: float, md: Model, st: State, wk: Work) -> None
 
 @jit()
 def _commands(
-    members: Index, md: Model, st: State, wk: Work, tree: Tree, threads: int | None
+    members: Index, md: Model, st: State, wk: Work, tree: Tree | None, threads: int | None
 ) -> None:
     """Step 4 of ``members`` (tree and threads as for
     :func:`uavform.engine.numba.loop.member_steps`)."""
@@ -116,7 +116,7 @@ def _commands(
 
 @jit(parallel=True)
 def _commands_threaded(
-    members: Index, md: Model, st: State, wk: Work, tree: Tree, none: None
+    members: Index, md: Model, st: State, wk: Work, tree: Tree | None, none: None
 ) -> None:
     """Step 4 of ``members``, spread over numba's threads (``none`` is ``None``)."""
     for t in numba.prange(members.size):
@@ -125,7 +125,7 @@ def _commands_threaded(
 
 @jit(counted=False)
 def _member_commands(
-    b: int, md: Model, st: State, wk: Work, tree: Tree, threads: int | None, bufs: Scratch
+    b: int, md: Model, st: State, wk: Work, tree: Tree | None, threads: int | None, bufs: Scratch
 ) -> None:
     """Step 4 of member ``b`` with scratch ``bufs``."""
     member_commands(b, md, st, wk, tree, bufs, threads)
@@ -146,7 +146,7 @@ def _f64(a: Array) -> Array:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-def _wide(members: Index, md: Model, st: State, wk: Work, tree: Tree, _: None) -> None:
+def _wide(members: Index, md: Model, st: State, wk: Work, tree: Tree | None, _: None) -> None:
     """:func:`_commands` with the member's UAV tasks across threads."""
     _commands(members, md, st, wk, tree, numba.get_num_threads())
 
@@ -164,7 +164,7 @@ class _Plan:
         self.references: Callable[..., None] = (
             Choice(_references, _references_threaded) if spread else _references
         )
-        self.tree = prep.tree
+        self.tree = prep.searches
         self.runs: list[tuple[Callable[..., None], Index]] = []
         for members, wide in groups(md):
             if wide:

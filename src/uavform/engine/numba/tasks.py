@@ -97,7 +97,7 @@ def _command_tasks(
     st: State,
     wk: Work,
     grid: Grid | None,
-    tree: Tree,
+    tree: Tree | None,
     slots: Index,
     bufs: Scratch,
     nan_any: bool,
@@ -180,17 +180,25 @@ def grid_commands(
 
 @jit(inline=True)
 def member_commands(
-    b: int, md: Model, st: State, wk: Work, tree: Tree, bufs: Scratch, threads: int | None
+    b: int,
+    md: Model,
+    st: State,
+    wk: Work,
+    tree: Tree | None,
+    bufs: Scratch,
+    threads: int | None,
 ) -> None:
     """Step 4 of docs/model.md for member ``b`` (leader velocity already in ``wk.v_l``): every
     UAV's command and clearance (:func:`~uavform.engine.numba.command.uav_command`) and the
     minimum separation, over all pairs or (``use_grid``) on the member's grid
     (:func:`grid_commands`; its UAV tasks across threads unless ``threads`` is ``None``).
+    ``tree``: the batch's obstacle trees, ``None`` where no member searches a grid or a tree
+    (then no search is compiled: a batch of small members compiles about half as much).
     ``bufs``: scratch of this thread."""
     slots = md.slots[md.slots_off[b] : md.slots_off[b + 1]]
     c = local(b, md, st, wk)
     nans = nan_flags(b, md, st)
-    if md.member[b].use_grid:
+    if tree is not None and md.member[b].use_grid:
         grid_commands(b, c, md, st, wk, tree, slots, nans, threads)
     else:
         _command_tasks(b, c, md, st, wk, None, tree, slots, bufs, nans[0])

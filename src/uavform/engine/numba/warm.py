@@ -27,9 +27,11 @@ from uavform.engine.numba.notice import compile_notice
 __all__ = ["PARTS", "compile_notice", "kernels_cached", "start_background_warm", "warm"]
 
 #: What :func:`warm` compiles, by part: ``loop`` the whole-run loop (every plain scenario
-#: flies it), ``step`` the per-sample kernels (stepper, learning environments), ``threads``
-#: the kernels that spread members or one member's UAVs over threads.
-PARTS = ("loop", "step", "threads")
+#: flies it; with and without the neighbour searches of members of more than 32 UAVs or
+#: obstacles), ``step`` the per-sample kernels (stepper, learning environments), ``threads``
+#: the kernels that spread members over threads, ``wide`` those that spread one member's UAVs
+#: over threads (more than ``UAV_PARALLEL`` of them); the last two only with several threads.
+PARTS = ("loop", "step", "threads", "wide")
 
 #: Set to ``0`` to keep the command line from compiling in the background.
 BACKGROUND_ENV = "UAVFORM_BACKGROUND_COMPILE"
@@ -55,33 +57,39 @@ def warm(parts: tuple[str, ...] = PARTS) -> None:
     if unknown:
         raise ValueError(f"`parts`: unknown {', '.join(unknown)} (known: {', '.join(PARTS)})")
     sc = uavform.load_scenario("paper", {"simulation.duration": 0.02})
-    if "loop" in parts:
-        uavform.simulate(sc, backend="numba", metrics_only=True)
-    if "step" in parts:
-        stepper = uavform.make_stepper([sc], backend="numba")
-        stepper.reset()
-        stepper.step()
-    if "threads" in parts:
-        _warm_threads(sc)
+    # more UAVs and obstacles than all pairs take: the loop with its grid and tree searches
+    crowd = uavform.load_scenario("swarm", {"formation.count": 40, "simulation.duration": 0.02})
+    for scenario in (sc, crowd):
+        if "loop" in parts:
+            uavform.simulate(scenario, backend="numba", metrics_only=True)
+        if "step" in parts:
+            stepper = uavform.make_stepper([scenario], backend="numba")
+            stepper.reset()
+            stepper.step()
+    if "threads" in parts or "wide" in parts:
+        _warm_threads(sc, "threads" in parts, "wide" in parts)
 
 
-def _warm_threads(sc: Any) -> None:
+def _warm_threads(sc: Any, members: bool, wide: bool) -> None:
     """The threaded kernels: members spread over threads (a batch of many), and one member's
-    UAV tasks across threads (a member of more than ``UAV_PARALLEL`` UAVs on its grid)."""
+    UAV tasks across threads (``wide``: a member of more than ``UAV_PARALLEL`` UAVs on its
+    grid)."""
     import numba
 
     import uavform
 
     if numba.get_num_threads() < 2:
         return  # one thread: the threaded kernels never run
-    uavform.simulate_batch([sc] * loop.PARALLEL_MEMBERS, backend="numba", metrics_only=True)
-    stepper = uavform.make_stepper([sc] * 64, backend="numba")
-    stepper.reset()
-    stepper.step()
-    wide = uavform.load_scenario(
-        "swarm", {"formation.count": loop.UAV_PARALLEL + 1, "simulation.duration": 0.02}
-    )
-    uavform.simulate(wide, backend="numba", metrics_only=True)
+    if members:
+        uavform.simulate_batch([sc] * loop.PARALLEL_MEMBERS, backend="numba", metrics_only=True)
+        stepper = uavform.make_stepper([sc] * 64, backend="numba")
+        stepper.reset()
+        stepper.step()
+    if wide:
+        one = uavform.load_scenario(
+            "swarm", {"formation.count": loop.UAV_PARALLEL + 1, "simulation.duration": 0.02}
+        )
+        uavform.simulate(one, backend="numba", metrics_only=True)
 
 
 def start_background_warm() -> int | None:
@@ -104,7 +112,7 @@ def start_background_warm() -> int | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m uavform.engine.numba.warm [--parts loop,step,threads]``."""
+    """``python -m uavform.engine.numba.warm [--parts loop,step,threads,wide]``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--parts", default=",".join(PARTS), help="comma-separated: " + ", ".join(PARTS)
