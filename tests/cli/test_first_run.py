@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 from pathlib import Path
 
 import numba
@@ -124,3 +125,29 @@ def test_a_notice_inside_another_says_nothing() -> None:
         assert thrice(1.0) == 3.0
     assert outer.getvalue().startswith("compiling outer")
     assert inner.getvalue() == ""
+
+
+def test_a_background_compile_is_not_started_twice(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    started: list[list[str]] = []
+
+    class Child:
+        pid = os.getpid()  # a process that is alive: this one
+
+    def popen(args: list[str], **kwargs: object) -> Child:
+        started.append(args)
+        return Child()
+
+    monkeypatch.delenv(warm.BACKGROUND_ENV, raising=False)
+    monkeypatch.setattr(warm.subprocess, "Popen", popen)
+    monkeypatch.setattr(warm, "_warming_file", lambda: tmp_path / "warming.pid")
+    assert warm.start_background_warm() == os.getpid()
+    assert warm.start_background_warm() == os.getpid()  # still running: not started again
+    assert len(started) == 1 and started[0][1:3] == ["-m", "uavform.engine.numba.warm"]
+    (tmp_path / "warming.pid").write_text("999999999")  # a process that ended
+    warm.start_background_warm()
+    assert len(started) == 2
+    monkeypatch.setenv(warm.BACKGROUND_ENV, "0")
+    assert warm.start_background_warm() is None
+    assert len(started) == 2

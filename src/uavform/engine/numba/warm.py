@@ -16,9 +16,11 @@ compiles nothing.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import subprocess
 import sys
+from pathlib import Path
 from typing import Any
 
 from uavform.engine.numba import loop
@@ -92,12 +94,36 @@ def _warm_threads(sc: Any, members: bool, wide: bool) -> None:
         uavform.simulate(one, backend="numba", metrics_only=True)
 
 
+def _warming_file() -> Path | None:
+    """Where a background compile writes its process id: beside numba's cache of the loop
+    (``None`` where that is unknown)."""
+    path = getattr(getattr(loop.member_steps, "_cache", None), "_cache_path", None)
+    return None if path is None else Path(path) / "uavform-warming.pid"
+
+
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` is alive (and not a zombie of ours)."""
+    try:
+        os.kill(pid, 0)
+    except OSError:
+        return False
+    return True
+
+
 def start_background_warm() -> int | None:
     """Start ``python -m uavform.engine.numba.warm`` detached (it outlives this process and
     prints nothing), unless :data:`BACKGROUND_ENV` is ``0``; returns its process id, or
-    ``None`` when none was started."""
+    ``None`` when none was started. A background compile still running (its process id
+    beside numba's cache) is not started twice: its id is returned."""
     if os.environ.get(BACKGROUND_ENV, "1") == "0":
         return None
+    marker = _warming_file()
+    try:
+        pid = int(marker.read_text()) if marker is not None else 0
+    except (OSError, ValueError):
+        pid = 0
+    if pid > 0 and _running(pid):
+        return pid
     try:
         child = subprocess.Popen(
             [sys.executable, "-m", "uavform.engine.numba.warm", "--parts", "loop,step"],
@@ -108,6 +134,9 @@ def start_background_warm() -> int | None:
         )
     except OSError:
         return None
+    if marker is not None:
+        with contextlib.suppress(OSError):
+            marker.write_text(str(child.pid))
     return child.pid
 
 
