@@ -47,10 +47,10 @@ from uavform.engine.loop import simulate_batch
 HERE = Path(__file__).resolve().parent
 PROBE = HERE / "_probe.py"
 
-#: The issue's targets (project issue 4).
+#: The targets this benchmark judges (pass or miss in its table).
 TARGET_PAPER_SPEEDUP = 30.0  # × baseline, paper `simulate`
 TARGET_BATCH_RATE = 40e6  # agent-steps/s, simulate_batch B = 1024
-TARGET_SWARM_GROWTH = 12.0  # × per tenfold N
+TARGET_SWARM_GROWTH = 6.0  # × per tenfold N
 TARGET_CLI_WARM = 3.0  # s, `uavform run` end to end, warm cache
 
 BATCH_SIZES = (1, 64, 1024)

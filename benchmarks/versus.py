@@ -93,6 +93,35 @@ def _child(src: Path, row: str, repeats: int) -> dict[str, Any]:
     return dict(json.loads(done.stdout.strip().splitlines()[-1]))
 
 
+#: The speed targets against the default commit: each row at least this ratio (this tree's speed
+#: over dd7977d's, same run), and the swarm's cost per tenfold N at most SWARM_GROWTH.
+RATIO_TARGETS = {"batch-1": 1.0, "batch-64": 1.0, "batch-1024": 1.5, "paper": 1.0}
+SWARM_GROWTH = 6.0
+
+
+def verdicts(results: list[dict[str, Any]]) -> list[str]:
+    """One line per target of :data:`RATIO_TARGETS` and :data:`SWARM_GROWTH` that ``results``
+    (of :func:`compare`) measured: the figure, the target and pass or miss."""
+    lines = []
+    for r in results:
+        need = RATIO_TARGETS.get(r["row"])
+        if need is not None:
+            ok = "pass" if r["ratio"] >= need else "miss"
+            lines.append(
+                f"{r['row']:>13}: {r['ratio']:.2f}x the old tree (target >= {need:g}x): {ok}"
+            )
+    swarm = {
+        int(r["row"].split("-")[1]): r["this"] for r in results if r["row"].startswith("swarm")
+    }
+    for n in sorted(swarm):
+        if 10 * n in swarm:
+            growth = swarm[10 * n] / swarm[n]
+            ok = "pass" if growth <= SWARM_GROWTH else "miss"
+            lines.append(f"  swarm {n:,} -> {10 * n:,}: cost x{growth:.1f} per sample "
+                         f"(target <= {SWARM_GROWTH:g}x): {ok}")  # fmt: skip
+    return lines
+
+
 def _speed(r: dict[str, Any]) -> float:
     return float(r["value"]) if r["higher_is_faster"] else 1.0 / float(r["value"])
 
@@ -149,7 +178,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.what == "measure":
         print(json.dumps(measure(args.row, args.repeats)))
         return 0
-    compare(args.commit, args.rows, args.rounds, args.repeats)
+    results = compare(args.commit, args.rows, args.rounds, args.repeats)
+    if args.commit == BASE_COMMIT:
+        print("targets (this tree against the tree before the open engine, same run):")
+        for line in verdicts(results):
+            print(line)
     return 0
 
 
