@@ -159,7 +159,10 @@ class Choice:
     Both give the same numbers, but which is faster depends on the work and on how busy the
     machine is: on a shared machine a thread waiting for a core stalls the whole parallel
     region (for a scheduler slice, milliseconds). So the first ``2 × PROBE`` calls of every
-    ``REPROBE`` alternate between them, and the one of least mean time serves the rest.
+    ``REPROBE`` alternate between them, and the one of least median time serves the rest:
+    the median, not the mean, so that one slow call — a kernel's first, which loads it from
+    numba's cache (hundreds of milliseconds), or one a scheduler slice stalled — does not
+    decide.
     """
 
     PROBE = 5
@@ -168,7 +171,7 @@ class Choice:
     def __init__(self, serial: Callable[..., None], threaded: Callable[..., None]) -> None:
         """Serve calls with ``serial`` or ``threaded`` (same arguments, same numbers)."""
         self.kernels = (serial, threaded)
-        self.spent = [0.0, 0.0]
+        self.spent: tuple[list[float], list[float]] = ([], [])
         self.calls = 0
         self.chosen = 0
 
@@ -187,10 +190,11 @@ class Choice:
         which = k % 2
         t = time.perf_counter()
         self.kernels[which](*args)
-        self.spent[which] += time.perf_counter() - t
+        self.spent[which].append(time.perf_counter() - t)
         if k == 2 * self.PROBE - 1:
-            self.chosen = 0 if self.spent[0] <= self.spent[1] else 1
-            self.spent = [0.0, 0.0]
+            serial, threaded = (float(np.median(times)) for times in self.spent)
+            self.chosen = 0 if serial <= threaded else 1
+            self.spent = ([], [])
 
 
 def _measures(P: BatchParams) -> Measures:

@@ -66,6 +66,19 @@ def _sign(x: float) -> float:
 
 
 @jit(inline=True)
+def _hypot(x: float, y: float) -> float:
+    """``hypot(x, y)``: ``|x|`` where ``y = ±0`` and ``|y|`` where ``x = ±0`` — what the C
+    library's ``hypot`` (and numpy's) returns there exactly (C99 Annex F: ``hypot(x, ±0) =
+    |x|``), without its cost (tens of nanoseconds) in the common case of a point beside a
+    face or within a part's height."""
+    if y == 0.0:
+        return abs(x)
+    if x == 0.0:
+        return abs(y)
+    return math.hypot(x, y)
+
+
+@jit(inline=True)
 def prism_surface(
     r0: float, r1: float, r2: float, radius: float, a: float, w: float, hz: float,
     ux: float, uy: float,
@@ -77,7 +90,7 @@ def prism_surface(
     ly = r1 * ux - r0 * uy
     qx, qy = abs(lx) - a, abs(ly) - w
     ox, oy = max(qx, 0.0), max(qy, 0.0)
-    out = math.hypot(ox, oy)
+    out = _hypot(ox, oy)
     if out > 0.0:
         gx, gy = ox / out, oy / out
     elif qx >= qy:  # inside the core: the nearer face is the one with the larger q
@@ -88,7 +101,7 @@ def prism_surface(
     d2 = out + min(max(qx, qy), 0.0) - radius
     dz = abs(r2) - hz
     o2, oz = max(d2, 0.0), max(dz, 0.0)
-    out = math.hypot(o2, oz)
+    out = _hypot(o2, oz)
     if out > 0.0:
         w_side, w_cap = o2 / out, oz / out
     elif d2 >= dz:  # inside: the side face is nearer than a cap

@@ -385,10 +385,12 @@ def pack_parts(ob: ObstacleParams) -> Array:
 
 def make_work(P: BatchParams, reach: Array, md: Model) -> Work:
     """Empty per-sample outputs for ``P`` packed as ``md``, sharing the grid reach hints
-    ``reach``; the obstacles where they start."""
+    ``reach``; the obstacles where they start (``md.part`` itself when none moves: only a
+    moving member's parts are placed, :func:`~uavform.engine.numba.obstacles.place`)."""
     B, N = P.batch, P.count
+    moving = bool(md.member["moving"].any())
     return Work(
-        part=md.part.copy(),
+        part=md.part.copy() if moving else md.part,
         frame=md.frame.copy(),
         tangent=md.frame[:, 0].copy(),
         rate=np.zeros(B),
