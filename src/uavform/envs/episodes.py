@@ -39,9 +39,10 @@ from uavform.engine.sample import Sample
 from uavform.engine.state import initial_state
 from uavform.vehicles.contract import Vehicle
 from uavform.world.contract import Frame, World
-from uavform.world.shapes import builtin_world
+from uavform.world.shapes import Shapes, builtin_world
 
 __all__ = [
+    "BuiltinParts",
     "CompiledEpisodes",
     "Episodes",
     "Parts",
@@ -56,6 +57,8 @@ Mask = NDArray[np.bool_]
 
 #: A caller's own parts: controller, vehicle and world (each ``None``: the built-in one).
 Parts = tuple[Controller | None, Vehicle | None, World | None]
+#: A built-in world's obstacles as the compiled features take them (:meth:`Episodes.parts`).
+BuiltinParts = tuple[Array, Mask, bool]
 
 
 class Episodes(Protocol):
@@ -79,6 +82,12 @@ class Episodes(Protocol):
     def frame(self) -> Frame:
         """The leader frame ``(d_f, d_r, d_u)`` of every member at its sample, each ``(B, 3)``
         (on a route, the frame where the leader is along it)."""
+
+    def parts(self) -> BuiltinParts | None:
+        """The built-in world's obstacles for the compiled features: its packed parts
+        ``(B, M, S, len(FIELDS))`` at ``t = 0``, the real obstacles ``(B, M)`` and whether
+        part centres move (``c(0) + v t``, :class:`~uavform.world.Shapes`; else the
+        :class:`~uavform.world.Spheres` at rest); ``None`` for a world of one's own."""
 
     def step(
         self,
@@ -148,6 +157,7 @@ class CompiledEpisodes:
 
     def __init__(self, scenarios: Sequence[Scenario]) -> None:
         self._kernels = importlib.import_module("uavform.engine.numba.step")
+        self._records = importlib.import_module("uavform.engine.numba.records")
         self._rows = [ObstacleParams.from_lists([s.obstacles]) for s in scenarios]
         self._build(tuple(scenarios))
         P = self.params
@@ -178,6 +188,11 @@ class CompiledEpisodes:
     def frame(self) -> Frame:
         """See :meth:`Episodes.frame` (made once per sample)."""
         return self._frame
+
+    def parts(self) -> BuiltinParts:
+        """See :meth:`Episodes.parts`: the engine's own packing of the batch."""
+        md = self._records.prepared(self.params).model
+        return md.part, md.mask, isinstance(self.world, Shapes)
 
     def step(
         self,
@@ -280,6 +295,12 @@ class SteppedEpisodes:
             self.world = model.world
         else:
             self.world = builtin_world(self.params)
+        self._packed: BuiltinParts | None = None
+        if world is None:
+            records = importlib.import_module("uavform.engine.numba.records")
+            ob = self.params.obstacles
+            self._packed = (records.pack_parts(ob), np.ascontiguousarray(ob.mask),
+                            isinstance(self.world, Shapes))  # fmt: skip
         self._peek()
 
     def _peek(self) -> None:
@@ -294,6 +315,10 @@ class SteppedEpisodes:
     def frame(self) -> Frame:
         """See :meth:`Episodes.frame` (made once per sample)."""
         return self._frame
+
+    def parts(self) -> BuiltinParts | None:
+        """See :meth:`Episodes.parts` (``None`` with a world of one's own)."""
+        return self._packed
 
     def step(
         self,

@@ -25,6 +25,8 @@ for the reward's separation term.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,33 +69,64 @@ def _f64(a: Array) -> Array:
 
 
 def observe(
-    ep: Episodes, feats: Features, command: Array, scales: tuple[float, float]
-) -> tuple[NDArray[np.float32], Array]:
+    ep: Episodes, feats: Features, command: Array, scales: tuple[float, float],
+    run: Callable[..., None] = kernels.fill,
+) -> tuple[NDArray[np.float32], Array]:  # fmt: skip
     """Every UAV's features at the episodes' current sample, ``(B, N, F)`` float32 in
     ``[-1, 1]`` (see the module docstring), and each member's sums for the reward
     ``(B, len(SUMS))`` (:data:`uavform.envs.kernels.SUMS`) with ``command`` m/s² ``(B, N, 3)``
     the command flown into the sample and ``scales`` the clearance margin m and the action
-    scale m/s²."""
+    scale m/s²; ``run``: :func:`uavform.envs.kernels.fill` or a kernel of its arguments
+    (:func:`~uavform.envs.kernels.filler`).
+
+    A built-in world's obstacle features are computed in the compiled kernel from its parts
+    (:meth:`Episodes.parts`); a world of one's own answers through its ``surface`` query."""
     s, P = ep.sample, ep.params
     B, N = ep.p.shape[:2]
     frame = ep.frame()
     rows = np.stack(frame, axis=1)  # (B, 3, 3): rows d_f, d_r, d_u
-    lead = s.leader_velocity[:, None, :]
-    slot = np.broadcast_to(lead, (B, N, 3)) if s.slot_velocity is None else s.slot_velocity
+    slot = _NO_SLOT if s.slot_velocity is None else _f64(s.slot_velocity)
     world = ep.world
-    if feats.obstacles > 0 and world.slots > 0:
+    parts = ep.parts() if feats.obstacles > 0 else None
+    if parts is not None:
+        dist, normal = _empty(B, N)
+        part, mask, placed = parts
+        given = kernels.Parts(part, mask, _f64(ep.k * P.dt), placed)
+        M = part.shape[1]
+    elif feats.obstacles > 0 and world.slots > 0:
         dist, normal = world.surface(ep.p, ep.k * P.dt, frame[0])
-        dist = np.where(world.mask[:, None, :], dist, np.inf)
+        dist = _f64(np.where(world.mask[:, None, :], dist, np.inf))
+        normal = _f64(normal)
+        given, M = _NO_PARTS, dist.shape[2]
     else:
-        dist, normal = np.zeros((B, N, 0)), np.zeros((B, N, 0, 3))
+        (dist, normal), given, M = _empty(B, N), _NO_PARTS, 0
     out = np.empty((B, N, feats.size), dtype=np.float32)
     sums = np.empty((B, len(kernels.SUMS)))
-    state = (_f64(ep.p), _f64(ep.v), _f64(ep.p_l), _f64(s.offset), _f64(slot), _f64(command))
-    kernels.features(
-        state, _f64(rows), (_f64(dist), _f64(normal), _f64(s.clearance)),
+    state = (_f64(ep.p), _f64(ep.v), _f64(ep.p_l), _f64(s.offset), slot,
+             _f64(s.leader_velocity), _f64(command))  # fmt: skip
+    counts = (feats.obstacles, feats.neighbours)
+    run(
+        state, _f64(rows), (dist, normal, _f64(s.clearance)), given,
         (np.ascontiguousarray(ep.active), np.ascontiguousarray(ep.present),
          np.ascontiguousarray(s.mode)),
         (_f64(P.v_max), _f64(P.d_col), float(feats.reach), *scales),
-        (feats.obstacles, feats.neighbours), out, sums,
+        counts, out, sums, _room(N, M, counts),
     )  # fmt: skip
     return out, sums
+
+
+#: The slots' velocities when each is the leader's (``Sample.slot_velocity`` is ``None``).
+_NO_SLOT = np.zeros((0, 0, 3))
+_NO_PARTS = kernels.no_parts()
+
+
+def _empty(B: int, N: int) -> tuple[Array, Array]:
+    """No obstacle distances and normals for ``B`` members of ``N`` UAVs."""
+    return np.zeros((B, N, 0)), np.zeros((B, N, 0, 3))
+
+
+@functools.lru_cache(maxsize=8)
+def _room(N: int, M: int, counts: tuple[int, int]) -> kernels.Scratch:
+    """The kernel's scratch (one per size: kernels only write it while they run, and
+    threaded ones make their own)."""
+    return kernels.scratch(N, M, counts)

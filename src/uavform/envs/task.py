@@ -21,10 +21,11 @@ from gymnasium.utils import seeding
 from numpy.typing import NDArray
 
 from uavform.config.scenario import Scenario
+from uavform.envs import kernels
 from uavform.envs.config import EnvConfig
 from uavform.envs.episodes import Episodes, can_compile, episodes_for
 from uavform.envs.observation import observe
-from uavform.envs.reward import TERMS, Outcome, failed, reward_terms
+from uavform.envs.reward import TERMS, Outcome
 
 __all__ = ["FormationTask", "Step", "native"]
 
@@ -53,6 +54,10 @@ def native(config: EnvConfig) -> bool:
     return can_compile(scenarios, config.parts, config.backend)
 
 
+def _f64(a: NDArray[Any]) -> Array:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
 def _masked(values: dict[str, Any], mask: Mask) -> dict[str, Any]:
     """``values`` (arrays ``(B,)`` or dicts of them) with Gymnasium's ``_key`` masks."""
     out: dict[str, Any] = {}
@@ -73,6 +78,10 @@ class FormationTask:
         self.rngs = [seeding.np_random()[0] for _ in range(num)]
         self.parts = config.copy_parts()
         self.episodes: Episodes | None = None
+        weights = config.weights
+        self._weights = np.array([getattr(weights, name) for name in TERMS], dtype=np.float64)
+        self._room = kernels.settle_room(0)
+        self._fill = kernels.filler(num, config.count)
 
     def _scenario(self, b: int) -> Scenario:
         """Member ``b``'s next scenario: a draw from its stream, or the configured one."""
@@ -139,26 +148,29 @@ class FormationTask:
         """Keep the positions, the UAVs that fly and the course tangent where the next step
         starts."""
         ep = self._ep
-        self._before = (ep.p.copy(), ep.active.copy(), ep.frame()[0].copy())
+        self._before = (_f64(ep.p).copy(), np.ascontiguousarray(ep.active).copy(),
+                        _f64(ep.frame()[0]).copy())  # fmt: skip
 
     def command(self, action: NDArray[Any], ignored: Index | None = None) -> Array:
         """The command m/s² ``(B, N, 3)`` of ``action`` ``(B, N, 3)`` (clipped to
         ``[-1, 1]``; 0 for a UAV that does not fly); the members ``ignored`` (starting over)
-        may give anything."""
+        may give anything (compiled: :func:`uavform.envs.kernels.command`)."""
         ep, cfg = self._ep, self.config
-        a = np.array(action, dtype=np.float64)
+        a = np.ascontiguousarray(action, dtype=np.float64)
         if a.shape != ep.p.shape:
             raise ValueError(
                 f"the action must have shape {ep.p.shape[1:]} per member (got {a.shape})"
             )
+        skip = np.zeros(self.num, dtype=bool)
         if ignored is not None:
-            a[ignored] = 0.0
-        if not np.all(np.isfinite(a)):
+            skip[ignored] = True
+        u = np.empty_like(ep.p)
+        base = np.ascontiguousarray(ep.sample.command, dtype=np.float64)
+        active = np.ascontiguousarray(ep.active)
+        residual = cfg.action_mode == "residual"
+        if not kernels.command(a, base, active, skip, float(cfg.action_scale), residual, u):
             raise ValueError("the action must be finite")
-        u = cfg.action_scale * np.clip(a, -1.0, 1.0)
-        if cfg.action_mode == "residual":
-            u = ep.sample.command + u
-        return np.where(ep.active[..., None], u, 0.0)
+        return u
 
     def step(self, action: NDArray[Any], restart: Index | None = None) -> Step:
         """One step of every member, the members ``restart`` started over instead (see the
@@ -171,26 +183,27 @@ class FormationTask:
             new = [self._scenario(int(b)) for b in rows]
         ep.step(u, rows, new)
         s, P = ep.sample, ep.params
-        obs, sums = observe(ep, cfg.features, u, self._scales)
-        contact = sums[:, 5] > 0
-        terminated = failed(contact, s.min_separation, self._floor())
-        collapse = terminated & ~contact
-        truncated = (ep.k >= P.steps_each) & ~terminated
+        obs, sums = observe(ep, cfg.features, u, self._scales, self._fill)
+        again = np.zeros(self.num, dtype=bool)
+        again[rows] = True
         p0, fly0, tangent = self._before
-        moved = (p0, ep.p, fly0 & ep.active, tangent)
-        terms = reward_terms(P, sums, moved, terminated)
-        reward = cfg.weights.total(terms)
-        stepped = np.setdiff1d(np.arange(self.num), rows)
+        B = self.num
+        terms, reward = np.empty((len(TERMS), B)), np.empty(B)
+        flags = np.empty((4, B), dtype=bool)
         out = self.outcome
-        out.see(stepped, contact, s.min_separation)
-        out.ret[stepped] += reward[stepped]
-        out.length[stepped] += 1
-        if rows.size:
-            out.reset(rows, contact, s.min_separation)
-            for flags in (reward, terminated, truncated, contact, collapse, *terms.values()):
-                flags[rows] = 0
+        if self._room[0].shape[0] < ep.p.shape[1]:
+            self._room = kernels.settle_room(ep.p.shape[1])
+        kernels.settle(
+            (p0, _f64(ep.p), fly0, np.ascontiguousarray(ep.active), tangent), sums,
+            (_f64(s.min_separation), _f64(self._floor()), ep.k, P.steps_each, _f64(P.v_ref),
+             _f64(P.dt)),
+            self._weights, again, terms, reward, flags,
+            (out.ret, out.length, out.contact, out.min_separation), self._room,
+        )  # fmt: skip
+        terminated, truncated, contact, collapse = flags
         self._mark()
-        infos = self._infos(terminated, truncated, terms, (contact, collapse))
+        named = dict(zip(TERMS, terms, strict=True))
+        infos = self._infos(terminated, truncated, named, (contact, collapse))
         return obs, reward, terminated, truncated, infos
 
     def _infos(
