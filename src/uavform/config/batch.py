@@ -8,8 +8,10 @@ obstacle lists to ``M`` with radius-0 slots (``mask``), and step counts ``K_b`` 
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -122,20 +124,46 @@ class BatchParams:
         """``N``, the number of follower UAVs."""
         return int(self.v_shape.shape[1])
 
+    def take(self, members: NDArray[np.int64]) -> BatchParams:
+        """The batch of members ``members`` alone (copies of their rows, the shapes and
+        ``steps`` of this batch)."""
+        out: BatchParams = _take(self, members)
+        return out
+
+    def fits(self, rows: BatchParams) -> str | None:
+        """Why ``rows`` (:meth:`from_scenarios` with ``like=self``) cannot replace rows of
+        this batch in place (:meth:`put_rows`), or ``None`` when they can: the same arrays,
+        shapes and dtypes but for the batch axis, the same optional parts, every member's
+        ``K_b`` within ``steps``, and writable arrays."""
+        if rows.steps > self.steps:
+            return f"a member of {rows.steps} steps in a batch of {self.steps}"
+        return _misfit(self, rows, "params")
+
+    def put_rows(self, members: NDArray[np.int64], rows: BatchParams) -> None:
+        """Members ``members`` of this batch become the members of ``rows``, in place (after
+        :meth:`fits` said they can): every array's rows are overwritten, so whatever holds
+        them sees the new members; ``steps`` stays, an upper bound of every ``K_b``. The rows
+        are then what a batch made of the new scenarios would hold, padded as this one is."""
+        _put(self, rows, np.asarray(members, dtype=np.int64))
+
     @classmethod
     def from_scenarios(
-        cls, scenarios: Sequence[Scenario], obstacles: ObstacleParams | None = None
-    ) -> BatchParams:
+        cls, scenarios: Sequence[Scenario], obstacles: ObstacleParams | None = None,
+        like: BatchParams | None = None,
+    ) -> BatchParams:  # fmt: skip
         """Stack ``scenarios`` into padded, masked arrays (see the class docstring).
 
         ``obstacles``: their obstacles already stacked (:meth:`ObstacleParams.stack` of rows
         kept from earlier batches, which saves the per-obstacle work when members are swapped
-        one at a time); ``None``: built from the scenarios.
+        one at a time); ``None``: built from the scenarios. ``like``: a batch whose rows
+        these are to become (:meth:`put_rows`): padded to its UAV and route-piece counts
+        (pad ``obstacles`` to its with :meth:`ObstacleParams.stack`), with routes and
+        vehicles wherever it has them.
         """
         if not scenarios:
             raise ValueError("`scenarios` must not be empty")
         b_count = len(scenarios)
-        n = max(s.formation.count for s in scenarios)
+        n = max(0 if like is None else like.count, *(s.formation.count for s in scenarios))
         uav_mask = np.zeros((b_count, n), dtype=bool)
         v_shape = np.zeros((b_count, n, 3))
         single_file = np.zeros((b_count, n, 3))
@@ -155,7 +183,7 @@ class BatchParams:
             obstacles = ObstacleParams.from_lists([s.obstacles for s in scenarios])
         elif obstacles.kind.shape[0] != b_count:
             raise ValueError(f"`obstacles` holds {obstacles.kind.shape[0]} members, not {b_count}")
-        routes, slot = _routes(scenarios)
+        routes, slot = _routes(scenarios, None if like is None else like.routes)
         centers, radii = obstacles.bounds()
         return cls(
             dt=col(lambda s: s.simulation.dt),
@@ -190,16 +218,22 @@ class BatchParams:
             obstacles=obstacles,
             variant=VariantParams.from_scenarios(scenarios),
             disturbances=DisturbanceParams.from_scenarios(scenarios),
-            vehicles=VehicleParams.from_scenarios(scenarios),
+            vehicles=VehicleParams.from_scenarios(
+                scenarios, like is not None and like.vehicles is not None
+            ),
             routes=routes,
             slot_velocity=slot,
         )
 
 
-def _routes(scenarios: Sequence[Scenario]) -> tuple[Routes | None, NDArray[np.bool_] | None]:
+def _routes(
+    scenarios: Sequence[Scenario], like: Routes | None = None
+) -> tuple[Routes | None, NDArray[np.bool_] | None]:
     """The members' routes as a batch (a member without one: the line of its heading, not
-    flown as a route), and which follow their slot's velocity; ``None`` when none has one."""
-    if all(s.leader.route is None for s in scenarios):
+    flown as a route), and which follow their slot's velocity; ``None`` when none has one
+    (and ``like``, routes whose batch these rows join, is ``None``; else padded to its
+    pieces)."""
+    if like is None and all(s.leader.route is None for s in scenarios):
         return None, None
     paths = []
     for s in scenarios:
@@ -212,4 +246,51 @@ def _routes(scenarios: Sequence[Scenario]) -> tuple[Routes | None, NDArray[np.bo
     on = [s.leader.route is not None for s in scenarios]
     slot = np.array([o and s.control.follower_velocity == "slot"
                      for o, s in zip(on, scenarios, strict=True)])  # fmt: skip
-    return Routes.stack(paths, on), slot
+    return Routes.stack(paths, on, 0 if like is None else like.start.shape[1]), slot
+
+
+def _take(obj: Any, members: NDArray[np.int64]) -> Any:
+    """``obj`` (a batch dataclass, an array, a per-member tuple) at ``members``."""
+    if isinstance(obj, np.ndarray):
+        return obj[members]
+    if isinstance(obj, tuple):
+        return tuple(obj[i] for i in members.tolist())
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        values = {f.name: _take(getattr(obj, f.name), members) for f in dataclasses.fields(obj)
+                  if f.name != "steps"}  # fmt: skip
+        return dataclasses.replace(obj, **values)
+    return obj
+
+
+def _misfit(dst: Any, src: Any, name: str) -> str | None:
+    """Why ``src``'s rows cannot overwrite rows of ``dst`` (see :meth:`BatchParams.fits`)."""
+    if dst is None or src is None:
+        return None if dst is None and src is None else f"{name}: present in one batch only"
+    if isinstance(dst, np.ndarray):
+        if not isinstance(src, np.ndarray) or src.shape[1:] != dst.shape[1:]:
+            return f"{name}: shape {getattr(src, 'shape', None)} against {dst.shape}"
+        if src.dtype != dst.dtype or not dst.flags.writeable:
+            return f"{name}: {src.dtype} against {dst.dtype}, or read-only"
+        return None
+    if isinstance(dst, tuple):  # per-member objects (airframes): kept when all the same
+        same = all(x == dst[0] for x in (*dst, *src)) if dst else not src
+        return None if same else f"{name}: per-member objects that differ"
+    if dataclasses.is_dataclass(dst) and not isinstance(dst, type):
+        for f in dataclasses.fields(dst):
+            if f.name == "steps":
+                continue
+            why = _misfit(getattr(dst, f.name), getattr(src, f.name), f"{name}.{f.name}")
+            if why is not None:
+                return why
+        return None
+    return None if dst == src else f"{name}: {src!r} against {dst!r}"
+
+
+def _put(dst: Any, src: Any, members: NDArray[np.int64]) -> None:
+    """``src``'s rows into ``dst``'s rows ``members``, in place (see :func:`_misfit`)."""
+    if isinstance(dst, np.ndarray):
+        dst[members] = src
+    elif dataclasses.is_dataclass(dst) and not isinstance(dst, type):
+        for f in dataclasses.fields(dst):
+            if f.name != "steps":
+                _put(getattr(dst, f.name), getattr(src, f.name), members)

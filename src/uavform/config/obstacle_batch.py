@@ -71,14 +71,17 @@ class ObstacleParams:
                    np.full((b, m), -1, dtype=np.int64))  # fmt: skip
 
     @classmethod
-    def stack(cls, rows: Sequence[ObstacleParams]) -> ObstacleParams:
+    def stack(
+        cls, rows: Sequence[ObstacleParams], size: tuple[int, int] = (0, 1)
+    ) -> ObstacleParams:
         """The members of ``rows`` (each a batch of its own) as one batch, padded to the
-        largest obstacle and part counts exactly as :meth:`from_lists` pads."""
+        largest obstacle and part counts — or to ``size`` ``(M, S)``, whichever is more —
+        exactly as :meth:`from_lists` pads."""
         if not rows:
             raise ValueError("`rows` must not be empty")
         b = sum(r.kind.shape[0] for r in rows)
-        m = max(r.kind.shape[1] for r in rows)
-        s = max(r.kind.shape[2] for r in rows)
+        m = max(size[0], *(r.kind.shape[1] for r in rows))
+        s = max(size[1], *(r.kind.shape[2] for r in rows))
         out = cls.padding(b, m, s)
         i = 0
         for r in rows:

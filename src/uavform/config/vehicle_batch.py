@@ -63,9 +63,12 @@ class VehicleParams:
         return out
 
     @classmethod
-    def from_scenarios(cls, scenarios: Sequence[Scenario]) -> VehicleParams | None:
-        """Stack the members' ``[vehicle]`` sections (``None``: all point masses)."""
-        if all(s.vehicle.point_mass for s in scenarios):
+    def from_scenarios(
+        cls, scenarios: Sequence[Scenario], always: bool = False
+    ) -> VehicleParams | None:
+        """Stack the members' ``[vehicle]`` sections (``None``: all point masses, unless
+        ``always``)."""
+        if not always and all(s.vehicle.point_mass for s in scenarios):
             return None
         resolved: list[ResolvedVehicle | None] = [
             None if s.vehicle.point_mass else s.vehicle.resolved(s.simulation.dt) for s in scenarios

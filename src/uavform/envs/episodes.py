@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Sequence
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -141,7 +141,11 @@ def _count(scenarios: Sequence[Scenario], new: Sequence[Scenario]) -> None:
 def _compiled_params(scenarios: tuple[Scenario, ...], rows: list[ObstacleParams]) -> BatchParams:
     """The batch of ``scenarios`` with their obstacle ``rows``; refused unless the compiled
     kernels fly it."""
-    P = BatchParams.from_scenarios(scenarios, ObstacleParams.stack(rows))
+    return _compiled(BatchParams.from_scenarios(scenarios, ObstacleParams.stack(rows)))
+
+
+def _compiled(P: BatchParams) -> BatchParams:
+    """``P``, refused unless the compiled kernels fly it."""
     if not P.plain or (P.vehicles is not None and bool(P.vehicles.multirotor.any())):
         raise ValueError(
             "compiled episodes fly the built-in controller on the plain model, on the point "
@@ -150,10 +154,30 @@ def _compiled_params(scenarios: tuple[Scenario, ...], rows: list[ObstacleParams]
     return P
 
 
+class _Change(NamedTuple):
+    """New scenarios for some members, ready to apply: every member's scenario and obstacle
+    row, and either the new rows of the batch (``fresh``, to be put in place) or a whole
+    new batch (``params``)."""
+
+    scenarios: tuple[Scenario, ...]
+    rows: list[ObstacleParams]
+    fresh: BatchParams | None
+    params: BatchParams | None
+
+
 class CompiledEpisodes:
-    """The members on the compiled kernels, one clock each (see the module docstring)."""
+    """The members on the compiled kernels, one clock each (see the module docstring).
+
+    Members restarted on new scenarios take them in place: their rows of the batch (and of
+    the kernels' packing of it) are overwritten, the others' kept, which gives the numbers a
+    new batch of every member's scenario gives (tested) without making one — unless a new
+    scenario does not fit the batch's shapes (more obstacles, parts or route pieces than it
+    has room for, a longer episode, a vehicle or a route where the batch has none), when a
+    new batch is made. ``in_place = False`` always makes one (for tests and benchmarks).
+    """
 
     per_member = True
+    in_place = True
 
     def __init__(self, scenarios: Sequence[Scenario]) -> None:
         self._kernels = importlib.import_module("uavform.engine.numba.step")
@@ -225,11 +249,11 @@ class CompiledEpisodes:
         self._restart_rows(rows, self._rebuilt(rows, scenarios))
         self._resample()
 
-    def _rebuilt(
-        self, members: Index, scenarios: Sequence[Scenario] | None
-    ) -> tuple[tuple[Scenario, ...], list[ObstacleParams], BatchParams] | None:
+    def _rebuilt(self, members: Index, scenarios: Sequence[Scenario] | None) -> _Change | None:
         """The batch with ``scenarios`` in place of members ``members`` (``None``: no new
-        scenarios); raises before anything changes when one cannot join."""
+        scenarios): their rows of the batch, when they fit its shapes (:meth:`BatchParams.fits`,
+        and :attr:`in_place`), else a new batch; raises before anything changes when one
+        cannot join."""
         if scenarios is None:
             return None
         if len(scenarios) != len(members):
@@ -239,21 +263,30 @@ class CompiledEpisodes:
             )
         _count(self.scenarios, scenarios)
         new, rows = list(self.scenarios), list(self._rows)
-        for b, sc in zip(members.tolist(), scenarios, strict=True):
-            new[b] = sc
-            rows[b] = ObstacleParams.from_lists([sc.obstacles])
-        return tuple(new), rows, _compiled_params(tuple(new), rows)
+        fresh_rows = [ObstacleParams.from_lists([sc.obstacles]) for sc in scenarios]
+        for b, sc, row in zip(members.tolist(), scenarios, fresh_rows, strict=True):
+            new[b], rows[b] = sc, row
+        P = self.params
+        if self.in_place:
+            size = P.obstacles.kind.shape[1], P.obstacles.kind.shape[2]
+            obstacles = ObstacleParams.stack(fresh_rows, size)
+            fresh = _compiled(BatchParams.from_scenarios(scenarios, obstacles, like=P))
+            if P.fits(fresh) is None:
+                return _Change(tuple(new), rows, fresh, None)
+        return _Change(tuple(new), rows, None, _compiled_params(tuple(new), rows))
 
-    def _restart_rows(
-        self,
-        members: Index,
-        built: tuple[tuple[Scenario, ...], list[ObstacleParams], BatchParams] | None,
-    ) -> None:
-        """Members ``members`` back to sample 0 (in the batch ``built``, when given), the
-        others untouched."""
-        if built is not None:
-            scenarios, self._rows, P = built
-            self._use(scenarios, P)
+    def _restart_rows(self, members: Index, change: _Change | None) -> None:
+        """Members ``members`` back to sample 0 (on the scenarios of ``change``, when given),
+        the others untouched."""
+        if change is not None:
+            self._rows = change.rows
+            if change.params is not None:
+                self._use(change.scenarios, change.params)
+            else:  # the restarted members' rows, in place: the kernels' packing follows
+                assert change.fresh is not None
+                self.params.put_rows(members, change.fresh)
+                self._records.repack(self.params, members)
+                self._use(change.scenarios, self.params)
         P = self.params
         p0, v0, pl0 = initial_state(P)
         self.p[members], self.v[members], self.p_l[members] = p0[members], v0[members], pl0[members]

@@ -92,12 +92,15 @@ class Routes:
     on: Mask
 
     @classmethod
-    def stack(cls, paths: Sequence[Pieces], on: Sequence[bool] | None = None) -> Routes:
-        """The routes ``paths`` as a batch (``on``: which members fly them; all by default).
-        Padding pieces copy a route's last line and start at ``+inf``."""
+    def stack(
+        cls, paths: Sequence[Pieces], on: Sequence[bool] | None = None, pieces: int = 0
+    ) -> Routes:
+        """The routes ``paths`` as a batch (``on``: which members fly them; all by default),
+        padded to their most pieces or ``pieces``, whichever is more. Padding pieces copy a
+        route's last line and start at ``+inf``."""
         if not paths:
             raise ValueError("`paths` must not be empty")
-        p = max(len(path.start) for path in paths)
+        p = max(pieces, *(len(path.start) for path in paths))
         b = len(paths)
         start = np.full((b, p), np.inf)
         origin, axis, across = (np.zeros((b, p, 3)) for _ in range(3))

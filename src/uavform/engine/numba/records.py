@@ -47,6 +47,7 @@ __all__ = [
     "pack_parts",
     "pack_route",
     "prepared",
+    "repack",
     "start_force",
     "start_state",
     "swept_bounds",
@@ -237,15 +238,7 @@ def prepared(P: BatchParams, search: Search = "auto") -> Prepared:
     hit = _PREPARED.get(key)
     if hit is not None and hit[0]() is P:
         return hit[1]
-    n_real, m_real = P.uav_mask.sum(axis=1), P.obstacles.mask.sum(axis=1)
-    if search == "auto":
-        use_grid, use_tree = n_real > ALL_PAIRS_UAVS, m_real > ALL_PAIRS_OBSTACLES
-    elif search == "index":
-        use_grid, use_tree = n_real >= 2, m_real >= 1
-    elif search == "all-pairs":
-        use_grid = use_tree = np.zeros(P.batch, dtype=np.bool_)
-    else:
-        raise ValueError(f"`search` must be auto, all-pairs or index (got {search!r})")
+    use_grid, use_tree = _searches(P, search)
     centers, radii = swept_bounds(P)
     model = _make_model(P, use_grid, use_tree, radii)
     tree_mask = model.mask & use_tree[:, None]
@@ -254,6 +247,50 @@ def prepared(P: BatchParams, search: Search = "auto") -> Prepared:
     _PREPARED[key] = (weakref.ref(P), prep)
     weakref.finalize(P, _PREPARED.pop, key, None)
     return prep
+
+
+def _searches(P: BatchParams, search: Search) -> tuple[Mask, Mask]:
+    """Which members of ``P`` search their neighbours on the grid and their obstacles in
+    the tree, ``(B,)`` each (see :func:`prepared`)."""
+    n_real, m_real = P.uav_mask.sum(axis=1), P.obstacles.mask.sum(axis=1)
+    if search == "auto":
+        return n_real > ALL_PAIRS_UAVS, m_real > ALL_PAIRS_OBSTACLES
+    if search == "index":
+        return n_real >= 2, m_real >= 1
+    if search == "all-pairs":
+        none = np.zeros(P.batch, dtype=np.bool_)
+        return none, none
+    raise ValueError(f"`search` must be auto, all-pairs or index (got {search!r})")
+
+
+def repack(P: BatchParams, members: Index) -> bool:
+    """Bring the packings of ``P`` cached by :func:`prepared` up to date after its rows
+    ``members`` changed in place (:meth:`~uavform.config.batch.BatchParams.put_rows`): those
+    rows of every packed array are packed again, as :func:`prepared` would pack them. A
+    packing that cannot be so updated — its members' real UAVs changed (the slot lists), or
+    some member searches an obstacle tree (one tree holds the batch) — is dropped, to be made
+    again when next asked for. Returns whether every cached packing was updated in place."""
+    members = np.asarray(members, dtype=np.int64)
+    sub = P.take(members)
+    kept = True
+    for search in ("auto", "all-pairs", "index"):
+        key = (id(P), search)
+        hit = _PREPARED.get(key)
+        if hit is None or hit[0]() is not P:
+            continue
+        md = hit[1].model
+        use_grid, use_tree = _searches(sub, search)
+        same_uavs = np.array_equal(md.uav_mask[members], sub.uav_mask)
+        if not same_uavs or use_tree.any() or md.member["use_tree"].any():
+            del _PREPARED[key]
+            kept = False
+            continue
+        rows = _make_model(sub, use_grid, use_tree, swept_bounds(sub)[1])
+        for name in ("member", "frame", "v_shape", "single_file", "uav_mask", "part", "mask",
+                     "route"):  # fmt: skip
+            getattr(md, name)[members] = getattr(rows, name)
+        hit[1].reach[members] = sub.d_col
+    return kept
 
 
 def swept_bounds(P: BatchParams) -> tuple[Array, Array]:
