@@ -187,3 +187,33 @@ def test_the_compiled_reward_and_endings_are_their_numpy_definitions(N: int, see
     np.testing.assert_array_equal(outcome[1], np.where(restart, 0, length + 1))
     np.testing.assert_array_equal(outcome[2], np.where(restart, contact, touched | contact))
     np.testing.assert_array_equal(outcome[3], np.where(restart, s, np.minimum(closest, s)))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_nearest_obstacles_and_neighbours_on_ties_come_lower_index_first(seed: int) -> None:
+    from test_env_numbers import _features_by_hand
+
+    rng = np.random.default_rng(seed)
+    B, N, M = 3, int(rng.integers(2, 7)), int(rng.integers(1, 7))
+    n_obs, n_nb = int(rng.integers(0, 4)), int(rng.integers(0, 4))
+    p = rng.integers(-2, 3, size=(B, N, 3)).astype(np.float64)  # coincident UAVs, equal gaps
+    v, offset, slot, command = (rng.uniform(-30, 30, size=(B, N, 3)) for _ in range(4))
+    state = (p, v, rng.uniform(-3, 3, size=(B, 3)), offset, slot, command)
+    q, _ = np.linalg.qr(rng.normal(size=(B, 3, 3)))
+    dist = rng.integers(0, 3, size=(B, N, M)).astype(np.float64)  # many equal distances
+    dist[rng.uniform(size=dist.shape) < 0.25] = np.inf
+    dist[rng.uniform(size=dist.shape) < 0.1] = np.nan
+    normal = rng.normal(size=(B, N, M, 3))
+    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    active = rng.uniform(size=(B, N)) > 0.2
+    masks = (active, active | (rng.uniform(size=(B, N)) > 0.5), np.zeros(B, bool))
+    scales = (np.full(B, 30.0), np.full(B, 8.0), 50.0, 5.0, 7.0)
+    clearance = rng.uniform(-2, 12, size=(B, N))
+    out = np.empty((B, N, 6 + 4 * n_obs + 4 * n_nb + 1), dtype=np.float32)
+    sums = np.empty((B, len(kernels.SUMS)))
+    kernels.features(state, np.ascontiguousarray(q), (dist, normal, clearance), masks, scales,
+                     (n_obs, n_nb), out, sums)  # fmt: skip
+    hand = np.where(np.isnan(dist), np.inf, dist)  # by hand, NaN is never near
+    want, _ = _features_by_hand(state, q, (hand, normal, clearance), masks, scales,
+                                (n_obs, n_nb))  # fmt: skip
+    np.testing.assert_allclose(out, want.astype(np.float32), rtol=1e-6, atol=1e-6)

@@ -114,7 +114,23 @@ def _clip(x: float) -> float:
 @jit(inline=True)
 def _nearest(d: Array, size: int, count: int, picked: Index) -> int:
     """The indices of the ``count`` smallest finite entries of ``d[:size]``, nearest first
-    (the lower index on a tie), into ``picked``; returns how many there are."""
+    (the lower index on a tie), into ``picked``; returns how many there are. One or two
+    (the default observation) in one pass, the nearest two kept in hand."""
+    if count == 0:
+        return 0
+    if count <= 2:
+        b0, b1, j0, j1 = np.inf, np.inf, -1, -1
+        for j in range(size):
+            x = d[j]
+            if x < b1:  # not NaN, not +inf, and nearer than the second
+                if x < b0:
+                    b1, j1, b0, j0 = b0, j0, x, j
+                else:
+                    b1, j1 = x, j
+        picked[0] = j0
+        if count == 2:
+            picked[1] = j1
+        return min(count, (1 if j0 >= 0 else 0) + (1 if j1 >= 0 else 0))
     n = 0
     for c in range(count):
         best, at = np.inf, -1
