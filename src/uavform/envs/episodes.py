@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Sequence
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,9 +39,10 @@ from uavform.engine.sample import Sample
 from uavform.engine.state import initial_state
 from uavform.vehicles.contract import Vehicle
 from uavform.world.contract import Frame, World
-from uavform.world.shapes import builtin_world
+from uavform.world.shapes import Shapes, builtin_world
 
 __all__ = [
+    "BuiltinParts",
     "CompiledEpisodes",
     "Episodes",
     "Parts",
@@ -56,6 +57,8 @@ Mask = NDArray[np.bool_]
 
 #: A caller's own parts: controller, vehicle and world (each ``None``: the built-in one).
 Parts = tuple[Controller | None, Vehicle | None, World | None]
+#: A built-in world's obstacles as the compiled features take them (:meth:`Episodes.parts`).
+BuiltinParts = tuple[Array, Mask, bool]
 
 
 class Episodes(Protocol):
@@ -79,6 +82,12 @@ class Episodes(Protocol):
     def frame(self) -> Frame:
         """The leader frame ``(d_f, d_r, d_u)`` of every member at its sample, each ``(B, 3)``
         (on a route, the frame where the leader is along it)."""
+
+    def parts(self) -> BuiltinParts | None:
+        """The built-in world's obstacles for the compiled features: its packed parts
+        ``(B, M, S, len(FIELDS))`` at ``t = 0``, the real obstacles ``(B, M)`` and whether
+        part centres move (``c(0) + v t``, :class:`~uavform.world.Shapes`; else the
+        :class:`~uavform.world.Spheres` at rest); ``None`` for a world of one's own."""
 
     def step(
         self,
@@ -132,7 +141,11 @@ def _count(scenarios: Sequence[Scenario], new: Sequence[Scenario]) -> None:
 def _compiled_params(scenarios: tuple[Scenario, ...], rows: list[ObstacleParams]) -> BatchParams:
     """The batch of ``scenarios`` with their obstacle ``rows``; refused unless the compiled
     kernels fly it."""
-    P = BatchParams.from_scenarios(scenarios, ObstacleParams.stack(rows))
+    return _compiled(BatchParams.from_scenarios(scenarios, ObstacleParams.stack(rows)))
+
+
+def _compiled(P: BatchParams) -> BatchParams:
+    """``P``, refused unless the compiled kernels fly it."""
     if not P.plain or (P.vehicles is not None and bool(P.vehicles.multirotor.any())):
         raise ValueError(
             "compiled episodes fly the built-in controller on the plain model, on the point "
@@ -141,13 +154,34 @@ def _compiled_params(scenarios: tuple[Scenario, ...], rows: list[ObstacleParams]
     return P
 
 
+class _Change(NamedTuple):
+    """New scenarios for some members, ready to apply: every member's scenario and obstacle
+    row, and either the new rows of the batch (``fresh``, to be put in place) or a whole
+    new batch (``params``)."""
+
+    scenarios: tuple[Scenario, ...]
+    rows: list[ObstacleParams]
+    fresh: BatchParams | None
+    params: BatchParams | None
+
+
 class CompiledEpisodes:
-    """The members on the compiled kernels, one clock each (see the module docstring)."""
+    """The members on the compiled kernels, one clock each (see the module docstring).
+
+    Members restarted on new scenarios take them in place: their rows of the batch (and of
+    the kernels' packing of it) are overwritten, the others' kept, which gives the numbers a
+    new batch of every member's scenario gives (tested) without making one — unless a new
+    scenario does not fit the batch's shapes (more obstacles, parts or route pieces than it
+    has room for, a longer episode, a vehicle or a route where the batch has none), when a
+    new batch is made. ``in_place = False`` always makes one (for tests and benchmarks).
+    """
 
     per_member = True
+    in_place = True
 
     def __init__(self, scenarios: Sequence[Scenario]) -> None:
         self._kernels = importlib.import_module("uavform.engine.numba.step")
+        self._records = importlib.import_module("uavform.engine.numba.records")
         self._rows = [ObstacleParams.from_lists([s.obstacles]) for s in scenarios]
         self._build(tuple(scenarios))
         P = self.params
@@ -178,6 +212,11 @@ class CompiledEpisodes:
     def frame(self) -> Frame:
         """See :meth:`Episodes.frame` (made once per sample)."""
         return self._frame
+
+    def parts(self) -> BuiltinParts:
+        """See :meth:`Episodes.parts`: the engine's own packing of the batch."""
+        md = self._records.prepared(self.params).model
+        return md.part, md.mask, isinstance(self.world, Shapes)
 
     def step(
         self,
@@ -210,11 +249,11 @@ class CompiledEpisodes:
         self._restart_rows(rows, self._rebuilt(rows, scenarios))
         self._resample()
 
-    def _rebuilt(
-        self, members: Index, scenarios: Sequence[Scenario] | None
-    ) -> tuple[tuple[Scenario, ...], list[ObstacleParams], BatchParams] | None:
+    def _rebuilt(self, members: Index, scenarios: Sequence[Scenario] | None) -> _Change | None:
         """The batch with ``scenarios`` in place of members ``members`` (``None``: no new
-        scenarios); raises before anything changes when one cannot join."""
+        scenarios): their rows of the batch, when they fit its shapes (:meth:`BatchParams.fits`,
+        and :attr:`in_place`), else a new batch; raises before anything changes when one
+        cannot join."""
         if scenarios is None:
             return None
         if len(scenarios) != len(members):
@@ -224,21 +263,30 @@ class CompiledEpisodes:
             )
         _count(self.scenarios, scenarios)
         new, rows = list(self.scenarios), list(self._rows)
-        for b, sc in zip(members.tolist(), scenarios, strict=True):
-            new[b] = sc
-            rows[b] = ObstacleParams.from_lists([sc.obstacles])
-        return tuple(new), rows, _compiled_params(tuple(new), rows)
+        fresh_rows = [ObstacleParams.from_lists([sc.obstacles]) for sc in scenarios]
+        for b, sc, row in zip(members.tolist(), scenarios, fresh_rows, strict=True):
+            new[b], rows[b] = sc, row
+        P = self.params
+        if self.in_place:
+            size = P.obstacles.kind.shape[1], P.obstacles.kind.shape[2]
+            obstacles = ObstacleParams.stack(fresh_rows, size)
+            fresh = _compiled(BatchParams.from_scenarios(scenarios, obstacles, like=P))
+            if P.fits(fresh) is None:
+                return _Change(tuple(new), rows, fresh, None)
+        return _Change(tuple(new), rows, None, _compiled_params(tuple(new), rows))
 
-    def _restart_rows(
-        self,
-        members: Index,
-        built: tuple[tuple[Scenario, ...], list[ObstacleParams], BatchParams] | None,
-    ) -> None:
-        """Members ``members`` back to sample 0 (in the batch ``built``, when given), the
-        others untouched."""
-        if built is not None:
-            scenarios, self._rows, P = built
-            self._use(scenarios, P)
+    def _restart_rows(self, members: Index, change: _Change | None) -> None:
+        """Members ``members`` back to sample 0 (on the scenarios of ``change``, when given),
+        the others untouched."""
+        if change is not None:
+            self._rows = change.rows
+            if change.params is not None:
+                self._use(change.scenarios, change.params)
+            else:  # the restarted members' rows, in place: the kernels' packing follows
+                assert change.fresh is not None
+                self.params.put_rows(members, change.fresh)
+                self._records.repack(self.params, members)
+                self._use(change.scenarios, self.params)
         P = self.params
         p0, v0, pl0 = initial_state(P)
         self.p[members], self.v[members], self.p_l[members] = p0[members], v0[members], pl0[members]
@@ -280,6 +328,12 @@ class SteppedEpisodes:
             self.world = model.world
         else:
             self.world = builtin_world(self.params)
+        self._packed: BuiltinParts | None = None
+        if world is None:
+            records = importlib.import_module("uavform.engine.numba.records")
+            ob = self.params.obstacles
+            self._packed = (records.pack_parts(ob), np.ascontiguousarray(ob.mask),
+                            isinstance(self.world, Shapes))  # fmt: skip
         self._peek()
 
     def _peek(self) -> None:
@@ -294,6 +348,10 @@ class SteppedEpisodes:
     def frame(self) -> Frame:
         """See :meth:`Episodes.frame` (made once per sample)."""
         return self._frame
+
+    def parts(self) -> BuiltinParts | None:
+        """See :meth:`Episodes.parts` (``None`` with a world of one's own)."""
+        return self._packed
 
     def step(
         self,

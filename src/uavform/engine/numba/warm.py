@@ -68,8 +68,25 @@ def warm(parts: tuple[str, ...] = PARTS) -> None:
             stepper = uavform.make_stepper([scenario], backend="numba")
             stepper.reset()
             stepper.step()
+    if "step" in parts:
+        _warm_envs()
     if "threads" in parts or "wide" in parts:
         _warm_threads(sc, "threads" in parts, "wide" in parts)
+
+
+def _warm_envs() -> None:
+    """The learning environments' own kernels (features, rewards, endings), where Gymnasium
+    is installed."""
+    import numpy as np
+
+    try:
+        from uavform.envs import FormationVectorEnv
+    except ImportError:  # no gymnasium: no environments to fly
+        return
+    env = FormationVectorEnv(2, "paper")
+    env.reset(seed=0)
+    shape = env.single_action_space.shape or ()
+    env.step(np.zeros((2, *shape), dtype=np.float32))
 
 
 def _warm_threads(sc: Any, members: bool, wide: bool) -> None:
