@@ -6,7 +6,10 @@ import subprocess
 import sys
 
 import pytest
+from _pytest.runner import runtestprotocol
 from hypothesis import HealthCheck, settings
+
+from uavform.engine.numba.room import roomy
 
 settings.register_profile(
     "uavform",
@@ -39,6 +42,17 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     )
     try:
         with warm.compile_notice("the compiled kernels for the tests"):
-            warm.warm(("loop", "wide"))
+            roomy(warm.warm, ("loop", "wide"))
     finally:
         child.wait()
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> bool:
+    """Run every test (set-up, call, tear-down) as pytest does, from a roomy frame: a kernel
+    that a test compiles then compiles without thrashing CPython's frame stack
+    (:mod:`uavform.engine.numba.room`)."""
+    item.ihook.pytest_runtest_logstart(nodeid=item.nodeid, location=item.location)
+    roomy(runtestprotocol, item, nextitem=nextitem)
+    item.ihook.pytest_runtest_logfinish(nodeid=item.nodeid, location=item.location)
+    return True

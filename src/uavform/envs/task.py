@@ -14,13 +14,16 @@ gives what ``B`` single ones give.
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 from gymnasium.utils import seeding
 from numpy.typing import NDArray
 
 from uavform.config.scenario import Scenario
+from uavform.engine.numba.notice import compile_notice
+from uavform.engine.numba.room import roomy
 from uavform.envs import feature_threads, step_kernels
 from uavform.envs.config import EnvConfig
 from uavform.envs.episodes import Episodes, can_compile, episodes_for
@@ -32,6 +35,7 @@ __all__ = ["FormationTask", "Step", "native"]
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
 Mask = NDArray[np.bool_]
+_R = TypeVar("_R")
 
 #: ``(observations, rewards, terminated, truncated, infos)``, batched.
 Step = tuple[NDArray[np.float32], Array, Mask, Mask, dict[str, Any]]
@@ -82,6 +86,8 @@ class FormationTask:
         self._weights = np.array([getattr(weights, name) for name in TERMS], dtype=np.float64)
         self._room = step_kernels.settle_room(0)
         self._fill = feature_threads.filler(num, config.count)
+        #: Calls left that may compile a kernel (the first reset and steps, one restart).
+        self._fresh = 4
 
     def _scenario(self, b: int) -> Scenario:
         """Member ``b``'s next scenario: a draw from its stream, or the configured one."""
@@ -112,12 +118,28 @@ class FormationTask:
         """The clearance margin m and the action scale m/s²."""
         return self.config.clearance_margin, self.config.action_scale
 
+    def _first(self, fn: Callable[..., _R], *args: Any) -> _R:
+        """``fn(*args)``; the first calls (which compile the kernels they meet) within a
+        :func:`~uavform.engine.numba.notice.compile_notice` and from a roomy frame
+        (:func:`~uavform.engine.numba.room.roomy`)."""
+        if self._fresh <= 0:
+            return fn(*args)
+        self._fresh -= 1
+        with compile_notice("the learning environment's compiled kernels"):
+            return roomy(fn, *args)
+
     def reset(
         self, seeds: list[int | None], rows: Index | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Members ``rows`` (``None``: every one) from sample 0, member ``b``'s stream seeded
         with ``seeds[b]`` (``None``: it goes on); returns every member's observation and the
         infos of those reset."""
+        return self._first(self._reset, seeds, rows)
+
+    def _reset(
+        self, seeds: list[int | None], rows: Index | None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """:meth:`reset`."""
         every = np.arange(self.num, dtype=np.int64)
         rows = every if rows is None else np.asarray(rows, dtype=np.int64)
         for b in rows.tolist():
@@ -175,6 +197,10 @@ class FormationTask:
     def step(self, action: NDArray[Any], restart: Index | None = None) -> Step:
         """One step of every member, the members ``restart`` started over instead (see the
         module docstring)."""
+        return self._first(self._step, action, restart)
+
+    def _step(self, action: NDArray[Any], restart: Index | None) -> Step:
+        """:meth:`step`."""
         ep, cfg = self._ep, self.config
         rows = np.zeros(0, dtype=np.int64) if restart is None else np.asarray(restart, np.int64)
         u = self.command(action, rows)

@@ -50,6 +50,7 @@ from uavform.engine.numba.records import (
     prepared,
     start_state,
 )
+from uavform.engine.numba.room import roomy
 from uavform.engine.numba.tasks import (
     measure_tasks,
     measure_tasks_threaded,
@@ -267,9 +268,11 @@ def run_compiled(
     tree = prep.searches
     K1 = P.steps + 1
     chunk = int(min(CHUNK, max(1, CHUNK_WORK // max(1, P.batch * P.count))))
-    k_lo = 0
-    with compile_notice():
-        while k_lo < K1:  # probing a thread choice takes single samples
+
+    def fly() -> None:
+        """Every chunk of samples (probing a thread choice takes single samples)."""
+        k_lo = 0
+        while k_lo < K1:
             probing = any(isinstance(r, Choice) and r.probing for r, _ in runs)
             k_hi = min(K1, k_lo + (1 if probing else chunk))
             for run, members in runs:
@@ -277,6 +280,9 @@ def run_compiled(
             k_lo = k_hi
             if progress is not None:
                 progress(k_hi, K1)
+
+    with compile_notice():
+        roomy(fly)  # the first call compiles the loop: see uavform.engine.numba.room
     on_route = None
     if P.routes is not None:
         totals = {name: ms.totals[name] for name in RouteMeasures.TOTALS}

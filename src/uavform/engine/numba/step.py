@@ -22,9 +22,9 @@ disk); it raises ``ImportError`` when numba is missing, which the engine's ``"au
 
 from __future__ import annotations
 
-import contextlib
 import weakref
 from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numba
 import numpy as np
@@ -54,6 +54,7 @@ from uavform.engine.numba.records import (
     prepared,
     start_force,
 )
+from uavform.engine.numba.room import roomy
 from uavform.engine.numba.tasks import member_commands
 from uavform.engine.numba.terms import jit
 from uavform.engine.numba.vehicle import THRUST_LIMITED, attitudes
@@ -76,6 +77,7 @@ __all__ = [
 
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
+_R = TypeVar("_R")
 
 #: UAV × interactions per sample (see :func:`_work`) above which members are spread over threads.
 PARALLEL_WORK = 20_000
@@ -177,12 +179,15 @@ class _Plan:
         #: Calls left that may compile a kernel (a thread choice probes both kernels first).
         self.fresh = 2 * Choice.PROBE + 2
 
-    def notice(self) -> contextlib.AbstractContextManager[None]:
-        """:func:`~uavform.engine.numba.warm.compile_notice` while calls may still compile."""
+    def call(self, fn: Callable[..., _R], *args: Any) -> _R:
+        """``fn(*args)``; while calls may still compile, within a
+        :func:`~uavform.engine.numba.notice.compile_notice` and from a roomy frame
+        (:func:`~uavform.engine.numba.room.roomy`)."""
         if self.fresh <= 0:
-            return contextlib.nullcontext()
+            return fn(*args)
         self.fresh -= 1
-        return compile_notice()
+        with compile_notice():
+            return roomy(fn, *args)
 
 
 def _work(md: Model) -> int:
@@ -235,7 +240,9 @@ def sample(
     st = State(_f64(p), _f64(v), _f64(p_l), _f64(o_prev), sigma, np.zeros((0, 0, 3)))
     wk = make_work(P, prep.reach, md)
     times = ks * P.dt  # as the reference forms t
-    with plan.notice():  # it may compile: numpy runs between the kernels
+
+    def phases() -> Array | None:
+        """Steps 1–4 (numpy runs between the kernels); the slots' velocity on routes."""
         plan.references(np.arange(P.batch, dtype=np.int64), _f64(times), md, st, wk)
         speed = leader_speed(wk.e_c, P.v_ref, P.lambda_s, P.e_th, P.e_scale)
         wk.v_l[:] = speed[:, None] * wk.tangent
@@ -248,6 +255,9 @@ def sample(
             slot = slot_velocity(course, P.slot_velocity, speed, wk.v_l, wk.offset)
         for run, members in plan.runs:
             run(members, md, st, wk, plan.tree, None)
+        return slot
+
+    slot = plan.call(phases)  # it may compile
     return Sample(
         mode=wk.chi,
         offset_leader=wk.o_leader,
@@ -285,8 +295,7 @@ def advance_state(
     st = State(_f64(p), _f64(v), _f64(p_l), np.zeros((0, 0, 3)), sigma, f)
     out = State(np.empty_like(st.p), np.empty_like(st.v), np.empty_like(st.p_l), st.o_prev,
                 np.empty_like(sigma), np.empty_like(f))  # fmt: skip
-    with _plan(P, prep).notice():
-        _advance(md, st, _f64(command), _f64(leader_velocity), out)
+    _plan(P, prep).call(_advance, md, st, _f64(command), _f64(leader_velocity), out)
     return out
 
 

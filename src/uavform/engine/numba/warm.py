@@ -25,6 +25,7 @@ from typing import Any
 
 from uavform.engine.numba import loop
 from uavform.engine.numba.notice import compile_notice
+from uavform.engine.numba.room import roomy
 
 __all__ = ["PARTS", "compile_notice", "kernels_cached", "start_background_warm", "warm"]
 
@@ -166,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     parts = tuple(p for p in args.parts.split(",") if p)
     with compile_notice():
-        warm(parts)
+        roomy(warm, parts)
     return 0
 
 
