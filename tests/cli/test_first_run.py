@@ -3,6 +3,7 @@ the background, and stderr says both; compiling says "compiling …" on stderr."
 
 from __future__ import annotations
 
+import gc
 import io
 import json
 import os
@@ -10,6 +11,8 @@ from pathlib import Path
 
 import numba
 import pytest
+from numba.core.errors import TypingError
+from numba.extending import overload
 
 from uavform import load_scenario
 from uavform.cli import first_run
@@ -113,6 +116,50 @@ def test_the_warm_up_leaves_the_whole_run_loop_in_the_cache() -> None:
 def test_warm_refuses_an_unknown_part() -> None:
     with pytest.raises(ValueError, match="unknown everything"):
         warm.warm(("everything",))
+
+
+def _probe() -> None:
+    """A function whose compiled form records, while numba types it, whether the cyclic
+    garbage collector runs."""
+
+
+_COLLECTING: list[bool] = []
+
+
+@overload(_probe)
+def _probe_typed() -> object:
+    _COLLECTING.append(gc.isenabled())
+    return lambda: None
+
+
+def test_the_collector_pauses_while_a_notice_compiles_and_comes_back() -> None:
+    @numba.njit
+    def probed(x: float) -> float:
+        _probe()
+        return x
+
+    assert gc.isenabled()
+    with warm.compile_notice("a probe", io.StringIO()):
+        assert probed(1.0) == 1.0
+    assert _COLLECTING == [False]
+    assert gc.isenabled()
+
+
+def test_the_collector_comes_back_after_a_failed_compile() -> None:
+    @numba.njit
+    def broken(x: float) -> float:
+        return x.no_such_attribute  # type: ignore[attr-defined,no-any-return]
+
+    with pytest.raises(TypingError), warm.compile_notice("x", io.StringIO()):
+        broken(1.0)
+    assert gc.isenabled()
+    gc.disable()  # a caller that had paused it keeps it paused
+    try:
+        with pytest.raises(TypingError), warm.compile_notice("x", io.StringIO()):
+            broken(2.0)
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
 
 
 def test_a_notice_inside_another_says_nothing() -> None:

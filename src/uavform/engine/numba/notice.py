@@ -1,15 +1,24 @@
-"""Saying "compiling …" on stderr while numba compiles, terminal or not.
+"""Saying "compiling …" on stderr while numba compiles, terminal or not, and compiling with
+Python's cyclic garbage collector paused.
 
 Contract: :func:`compile_notice` is a context manager; when a numba compilation starts inside
 it (numba's ``numba:compile`` event, which a load from the disk cache does not raise), it
 prints one line on its stream (stderr) and, when the context ends, how long the compiling
 took. Nested notices speak once. Used around every compiled entry point of the engine.
+
+While a compilation inside it runs, the cyclic garbage collector is paused (``gc.disable``);
+when the outermost compilation ends (or fails) it is restored as it was, and it runs once
+when the notice ends. numba's compiler builds millions of small objects, and the collector's
+passes over them took a fifth of a compile (``paper``'s loop: 32–36 s with it, 26 s without,
+measured); the cyclic garbage they leave is freed by that one pass (the process grows by
+about 0.4 GiB during that compile instead).
 """
 
 from __future__ import annotations
 
 import contextlib
 import contextvars
+import gc
 import sys
 import time
 from collections.abc import Iterator
@@ -30,22 +39,28 @@ class _Notice(event.Listener):
         self.what, self.stream = what, stream
         self.depth, self.started = 0, 0.0
         self.compiled = False
+        self.collecting = False  # whether the collector ran when the compilation started
 
     def on_start(self, e: event.Event) -> None:
-        """A compilation starts (nested ones count once)."""
+        """A compilation starts (nested ones count once): the collector pauses."""
+        if self.depth == 0:
+            self.collecting = gc.isenabled()
+            gc.disable()
         if self.depth == 0 and not self.compiled:
             self.compiled, self.started = True, time.perf_counter()
             print(
                 f"compiling {self.what} (once: numba keeps them in its cache; the first "
-                "compile takes about a minute on two cores, see docs/performance.md) …",
+                "compile takes half a minute or more, see docs/performance.md) …",
                 file=self.stream,
                 flush=True,
             )
         self.depth += 1
 
     def on_end(self, e: event.Event) -> None:
-        """A compilation ends."""
+        """A compilation ends (the outermost: the collector as it was)."""
         self.depth -= 1
+        if self.depth == 0 and self.collecting:
+            gc.enable()
 
 
 @contextlib.contextmanager
@@ -65,6 +80,9 @@ def compile_notice(
             yield
     finally:
         _NOTICING.reset(token)
+        if notice.depth > 0 and notice.collecting:  # a compilation that never ended
+            gc.enable()
     if notice.compiled:
+        gc.collect()  # the compiler's cyclic garbage, left while the collector was paused
         took = time.perf_counter() - notice.started
         print(f"compiled {what} in {took:.0f} s", file=notice.stream, flush=True)
