@@ -34,9 +34,9 @@ CHILD = HERE / "_vmas.py"
 ENV_VAR = "UAVFORM_VMAS_PYTHON"
 
 #: How to make one (printed when none is found).
-SETUP = (f"python -m venv /work/vmas-venv && /work/vmas-venv/bin/pip install torch==2.13.0 && "
-         f"/work/vmas-venv/bin/pip install vmas==1.5.2, then --vmas-python "
-         f"/work/vmas-venv/bin/python or {ENV_VAR}=/work/vmas-venv/bin/python")  # fmt: skip
+SETUP = (f"python -m venv ../vmas-venv && ../vmas-venv/bin/pip install torch==2.13.0 && "
+         f"../vmas-venv/bin/pip install vmas==1.5.2, then --vmas-python "
+         f"../vmas-venv/bin/python or {ENV_VAR}=../vmas-venv/bin/python")  # fmt: skip
 
 #: torch thread counts timed.
 THREADS = (1, 2)

@@ -6,7 +6,7 @@
     python benchmarks/run.py --json out.json # also write every figure as JSON
     python benchmarks/run.py --versus ''      # without the rows against dd7977d
     python benchmarks/versus.py              # every speed row against an older commit
-    python benchmarks/run.py --only envs --only vmas --vmas-python /work/vmas-venv/bin/python
+    python benchmarks/run.py --only envs --only vmas --vmas-python ../vmas-venv/bin/python
                                              # the vector env beside VMAS env.step
 
 Every "× baseline" is against ``benchmarks/baseline.py`` (plain per-sample numpy loops) timed
@@ -400,12 +400,19 @@ class Bench:
 
     # uavform run ---------------------------------------------------------------------------
     def cli(self, cache: Path, prewarmed: bool) -> None:
-        """``uavform run paper`` twice in fresh processes sharing the numba cache ``cache``."""
-        env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
-        backend = "auto→numba" if "numba" in self.usable else "auto→numpy"
+        """``uavform run paper`` twice in fresh processes sharing the numba cache ``cache``:
+        as a new user's first run (a cold cache: ``auto`` flies numpy), then, once the
+        whole-run loop is compiled into ``cache`` (untimed, in the foreground: no
+        background compile shares the machine with the timed run), warm."""
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), UAVFORM_BACKGROUND_COMPILE="0")
+        compiled = "numba" in self.usable
+        backend = "auto→numba" if compiled else "auto→numpy"
         cmd = uavform_command()
         first = "warm numba cache, 1st" if prewarmed else "cold numba cache"
         for i, label in enumerate((first, "warm numba cache"), start=1):
+            if i == 2 and compiled and not prewarmed:
+                subprocess.run([sys.executable, "-m", "uavform.engine.numba.warm", "--parts",
+                                "loop"], capture_output=True, env=env, check=False)  # fmt: skip
             out = cache.parent / f"run-{i}"
             t0 = time.perf_counter()
             done = subprocess.run(
@@ -423,8 +430,9 @@ class Bench:
                              f"{done.stderr.strip()[-200:]}"))  # fmt: skip
                 continue
             warm = i == 2
+            flew = backend if warm or prewarmed else "auto→numpy"  # a cold cache: numpy
             self.add(
-                Row("cli", f"uavform run, {label}", backend, t, "s",
+                Row("cli", f"uavform run, {label}", flew, t, "s",
                     target=f"< {TARGET_CLI_WARM:g} s" if warm else "",
                     result=pass_miss(t < TARGET_CLI_WARM) if warm else "",
                     note=f"fresh process, {figures} figures, parquet, report")
