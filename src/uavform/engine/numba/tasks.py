@@ -171,8 +171,10 @@ def grid_commands(
     ``nans`` as for :func:`~uavform.engine.numba.command.min_separation`."""
     nan_any = nans[0]
     grid = member_grid(b, md, st, wk, slots, empty_grid(), nan_any)
-    if threads is None:
-        _command_tasks(b, c, md, st, wk, grid, tree, slots, scratch(), nan_any)
+    if threads is None:  # tasks of many UAVs: a call each costs nothing, and compiles once
+        bufs = scratch()
+        for t in range(wk.parts.shape[1]):
+            _command_task(b, t, c, md, st, wk, grid, tree, slots, bufs, nan_any)
     else:
         _command_tasks_threaded(b, c, md, st, wk, grid, tree, slots, nan_any)
     min_separation(b, md, st, wk, slots, grid, nans, threads)
