@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavform.config.obstacle_batch import ObstacleParams
-from uavform.config.obstacles import obstacle_adapter
+from uavform.config.obstacles import BoxObstacle, obstacle_adapter
 from uavform.model.forces import obstacle_potential, obstacle_term
 from uavform.world import Shapes, Spheres
 
@@ -354,3 +354,21 @@ def test_a_world_without_route_detection_looks_along_the_tangent() -> None:
     )
     (frame,) = seen
     np.testing.assert_allclose(frame[0], [[np.sqrt(0.5), np.sqrt(0.5), 0.0]], atol=1e-12)
+
+
+@pytest.mark.parametrize("turns", [1, -3, 2**40, 10**12])
+def test_a_box_yaw_is_taken_modulo_a_full_turn(turns: int) -> None:
+    """Whole turns added to a yaw (degrees) leave the box where it was, however many."""
+    base = BoxObstacle(shape="box", center=(0.0, 0.0, 0.0), size=(4.0, 2.0, 2.0), yaw=30.0)
+    spun = BoxObstacle(
+        shape="box", center=(0.0, 0.0, 0.0), size=(4.0, 2.0, 2.0), yaw=30.0 + 360.0 * turns
+    )
+    np.testing.assert_allclose(spun.parts()[0].axis, base.parts()[0].axis, rtol=0, atol=1e-15)
+
+
+def test_a_huge_box_yaw_turns_by_its_exact_remainder() -> None:
+    """1e17 degrees (an exact float) is 10**17 mod 360 degrees, computed here in integers."""
+    remainder = 10**17 % 360
+    box = BoxObstacle(shape="box", center=(0.0, 0.0, 0.0), size=(4.0, 2.0, 2.0), yaw=1e17)
+    psi = math.radians(remainder)
+    np.testing.assert_allclose(box.parts()[0].axis, (math.cos(psi), math.sin(psi)), atol=1e-15)

@@ -122,7 +122,9 @@ class BoxObstacle(_Shape):
     def parts(self) -> list[Part]:
         """One prism part: the rectangle itself, not rounded."""
         lx, ly, lz = self.size
-        psi = math.radians(self.yaw)
+        # reduced in degrees first, where fmod is exact: radians of a large yaw would carry
+        # its rounding into the angle (1e17 degrees is 1.7e15 radians, 0.25 rad apart)
+        psi = math.radians(math.fmod(self.yaw, 360.0))
         axis = (math.cos(psi), math.sin(psi))
         return [Part(PRISM, self.center, 0.0, (lx / 2, ly / 2, lz / 2), axis)]
 
