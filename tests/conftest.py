@@ -35,14 +35,14 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         return
     try:
         from uavform.engine.numba import warm
+        from uavform.engine.numba.notice import noticed
     except ImportError:  # no numba: the tests of the compiled backend skip or say why
         return
     child = subprocess.Popen(
         [sys.executable, "-m", "uavform.engine.numba.warm", "--parts", "step,threads"]
     )
     try:
-        with warm.compile_notice("the compiled kernels for the tests"):
-            roomy(warm.warm, ("loop", "wide"))
+        noticed(warm.warm, ("loop", "wide"), what="the compiled kernels for the tests")
     finally:
         child.wait()
 

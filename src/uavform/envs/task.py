@@ -22,8 +22,7 @@ from gymnasium.utils import seeding
 from numpy.typing import NDArray
 
 from uavform.config.scenario import Scenario
-from uavform.engine.numba.notice import compile_notice
-from uavform.engine.numba.room import roomy
+from uavform.engine.numba.notice import noticed
 from uavform.envs import feature_threads, step_kernels
 from uavform.envs.config import EnvConfig
 from uavform.envs.episodes import Episodes, can_compile, episodes_for
@@ -119,14 +118,12 @@ class FormationTask:
         return self.config.clearance_margin, self.config.action_scale
 
     def _first(self, fn: Callable[..., _R], *args: Any) -> _R:
-        """``fn(*args)``; the first calls (which compile the kernels they meet) within a
-        :func:`~uavform.engine.numba.notice.compile_notice` and from a roomy frame
-        (:func:`~uavform.engine.numba.room.roomy`)."""
+        """``fn(*args)``; the first calls (which compile the kernels they meet) as
+        :func:`~uavform.engine.numba.notice.noticed` makes them."""
         if self._fresh <= 0:
             return fn(*args)
         self._fresh -= 1
-        with compile_notice("the learning environment's compiled kernels"):
-            return roomy(fn, *args)
+        return noticed(fn, *args, what="the learning environment's compiled kernels")
 
     def reset(
         self, seeds: list[int | None], rows: Index | None = None

@@ -37,7 +37,7 @@ from uavform.engine.numba.command import (
     scratch,
 )
 from uavform.engine.numba.measures import fold, record, route_fold
-from uavform.engine.numba.notice import compile_notice
+from uavform.engine.numba.notice import noticed
 from uavform.engine.numba.obstacle_tree import Tree
 from uavform.engine.numba.records import (
     TOTALS,
@@ -50,7 +50,6 @@ from uavform.engine.numba.records import (
     prepared,
     start_state,
 )
-from uavform.engine.numba.room import roomy
 from uavform.engine.numba.tasks import (
     measure_tasks,
     measure_tasks_threaded,
@@ -281,8 +280,7 @@ def run_compiled(
             if progress is not None:
                 progress(k_hi, K1)
 
-    with compile_notice():
-        roomy(fly)  # the first call compiles the loop: see uavform.engine.numba.room
+    noticed(fly)  # the first call compiles the loop
     on_route = None
     if P.routes is not None:
         totals = {name: ms.totals[name] for name in RouteMeasures.TOTALS}

@@ -21,12 +21,16 @@ import contextvars
 import gc
 import sys
 import time
-from collections.abc import Iterator
-from typing import TextIO
+from collections.abc import Callable, Iterator
+from typing import TextIO, TypeVar
 
 from numba.core import event
 
-__all__ = ["compile_notice"]
+from uavform.engine.numba.room import roomy
+
+__all__ = ["compile_notice", "noticed"]
+
+_R = TypeVar("_R")
 
 #: Whether a :func:`compile_notice` is active in this context (an inner one then says nothing).
 _NOTICING: contextvars.ContextVar[bool] = contextvars.ContextVar("noticing", default=False)
@@ -86,3 +90,11 @@ def compile_notice(
         gc.collect()  # the compiler's cyclic garbage, left while the collector was paused
         took = time.perf_counter() - notice.started
         print(f"compiled {what} in {took:.0f} s", file=notice.stream, flush=True)
+
+
+def noticed(fn: Callable[..., _R], *args: object, what: str = "the compiled kernels") -> _R:
+    """``fn(*args)`` as every call that may compile is made: within a
+    :func:`compile_notice` of ``what`` and from a roomy frame
+    (:func:`~uavform.engine.numba.room.roomy`)."""
+    with compile_notice(what):
+        return roomy(fn, *args)

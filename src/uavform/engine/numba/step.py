@@ -39,7 +39,7 @@ from uavform.engine.numba.command import (
     update_task,
 )
 from uavform.engine.numba.loop import Choice, groups
-from uavform.engine.numba.notice import compile_notice
+from uavform.engine.numba.notice import noticed
 from uavform.engine.numba.obstacle_tree import Tree
 from uavform.engine.numba.records import (
     ALL_PAIRS_OBSTACLES,
@@ -54,7 +54,6 @@ from uavform.engine.numba.records import (
     prepared,
     start_force,
 )
-from uavform.engine.numba.room import roomy
 from uavform.engine.numba.tasks import member_commands
 from uavform.engine.numba.terms import jit
 from uavform.engine.numba.vehicle import THRUST_LIMITED, attitudes
@@ -180,14 +179,12 @@ class _Plan:
         self.fresh = 2 * Choice.PROBE + 2
 
     def call(self, fn: Callable[..., _R], *args: Any) -> _R:
-        """``fn(*args)``; while calls may still compile, within a
-        :func:`~uavform.engine.numba.notice.compile_notice` and from a roomy frame
-        (:func:`~uavform.engine.numba.room.roomy`)."""
+        """``fn(*args)``; while calls may still compile, as
+        :func:`~uavform.engine.numba.notice.noticed` makes it."""
         if self.fresh <= 0:
             return fn(*args)
         self.fresh -= 1
-        with compile_notice():
-            return roomy(fn, *args)
+        return noticed(fn, *args)
 
 
 def _work(md: Model) -> int:

@@ -24,8 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from uavform.engine.numba import loop
-from uavform.engine.numba.notice import compile_notice
-from uavform.engine.numba.room import roomy
+from uavform.engine.numba.notice import compile_notice, noticed
 
 __all__ = ["PARTS", "compile_notice", "kernels_cached", "start_background_warm", "warm"]
 
@@ -166,8 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     parts = tuple(p for p in args.parts.split(",") if p)
-    with compile_notice():
-        roomy(warm, parts)
+    noticed(warm, parts)
     return 0
 
 
