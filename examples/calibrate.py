@@ -497,8 +497,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     paper += compact_toml(uavform.dump_scenario(sc))
     print(paper)
     if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(paper, encoding="utf-8")
     if args.env_out:
+        args.env_out.mkdir(parents=True, exist_ok=True)
         envs = (
             (
                 "narrow-passage",

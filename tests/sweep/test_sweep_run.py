@@ -284,6 +284,26 @@ def test_commands_in_process(
     assert (tmp_path / "study-report" / "report.md").is_file()
 
 
+def test_runs_flies_the_first_n_and_the_plain_command_the_rest(
+    plan: SweepPlan, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    file = str(plan.path)
+    args = ["sweep", file, "--engine", "inline", "--backend", "numpy", "--batch-size", "2"]
+    assert main([*args, "--runs", "3", "--dry-run"]) == 0
+    assert "3 to run (--runs: the first 3) in 2 batches" in capsys.readouterr().out
+    assert main([*args, "--runs", "3"]) == 0
+    assert "3 done, 0 failed, 0 already done" in capsys.readouterr().out
+    db = plan.path.with_suffix(".sqlite")
+    assert [r["run_id"] for r in read_runs(db)] == [r.run_id for r in plan.runs[:3]]
+    assert read_sweep(db)["runs"] == 6  # the database holds the whole plan
+    assert main([*args, "--runs", "3"]) == 0
+    assert "the first 3 of 6 runs already done" in capsys.readouterr().out
+    assert main([*args, "--runs", "100"]) == 0  # more than the sweep has: all of it
+    assert "3 done, 0 failed, 3 already done" in capsys.readouterr().out
+    assert [r["run_id"] for r in read_runs(db)] == [r.run_id for r in plan.runs]
+    assert make_batches(plan, set(), 2, first=3)[-1].run_ids == (plan.runs[2].run_id,)
+
+
 @pytest.mark.parametrize(
     "args, line",
     [

@@ -87,11 +87,12 @@ def make_engine(kind: str, workers: int, address: str | None) -> Engine:
         raise ScenarioError([f"error: --address: cannot reach {address}: {exc}"]) from None
 
 
-def _plan_summary(plan: SweepPlan, pending: int, batches: int) -> str:
+def _plan_summary(plan: SweepPlan, pending: int, batches: int, first: int | None) -> str:
     points = len(plan.grid_points)
+    only = "" if first is None or first >= len(plan.runs) else f" (--runs: the first {first})"
     return (
         f"{plan.name}: {len(plan.runs)} runs ({points} grid point{'s' * (points != 1)} × "
-        f"{plan.file.samples} sample{'s' * (plan.file.samples != 1)}), {pending} to run "
+        f"{plan.file.samples} sample{'s' * (plan.file.samples != 1)}), {pending} to run{only} "
         f"in {batches} batches"
     )
 
@@ -120,6 +121,9 @@ def _plan_summary(plan: SweepPlan, pending: int, batches: int) -> str:
               show_default=True, help="Compute kernels of simulate_batch.")  # fmt: skip
 @click.option("--dry-run", is_flag=True,
               help="Validate and expand the sweep, say what would run, run nothing.")  # fmt: skip
+@click.option("--runs", "first", type=click.IntRange(min=1), default=None, metavar="N",
+              help="Only the first N runs of the sweep, in its order (a trial: the "
+              "database keeps the whole plan; without --runs, the rest run).")  # fmt: skip
 @controller_option(
     extra=" Its runs go to their own database (default: SWEEP_FILE with the suffix "
     ".NAME.sqlite), so that controllers are never mixed in one."
@@ -134,6 +138,7 @@ def sweep(
     batch_size: int,
     backend: str,
     dry_run: bool,
+    first: int | None,
     controller: str | None,
 ) -> None:
     """Run the study defined in SWEEP_FILE (grid × random samples of a base scenario) and
@@ -145,14 +150,17 @@ def sweep(
     suffix = ".sqlite" if spec is None else f".{spec.attribute}.sqlite"
     db = db if db is not None else sweep_file.with_suffix(suffix)
     done = _done_in(plan, db, must_exist=resume)
+    wanted = plan.runs if first is None else plan.runs[:first]
+    pending = sum(r.run_id not in done for r in wanted)
     if dry_run:
-        pending = len(plan.runs) - len(done)
-        click.echo(_plan_summary(plan, pending, len(make_batches(plan, done, batch_size))))
+        batches = make_batches(plan, done, batch_size, first)
+        click.echo(_plan_summary(plan, pending, len(batches), first))
         return
-    if len(done) == len(plan.runs):
-        click.echo(f"{plan.name}: all {len(plan.runs)} runs already done in {db}")
+    if pending == 0:
+        which = "all" if len(wanted) == len(plan.runs) else f"the first {len(wanted)} of"
+        click.echo(f"{plan.name}: {which} {len(plan.runs)} runs already done in {db}")
         return
-    _check_memory(plan, done, sweep_file, backend)
+    _check_memory(plan, done, sweep_file, backend, first)
     n_workers = workers or os.cpu_count() or 1
     # the engine first: a cluster that cannot be reached leaves no database behind
     with make_engine(engine, n_workers, address) as eng:
@@ -165,7 +173,7 @@ def sweep(
                 with _progress(plan.name) as bar:
                     result = run_sweep(plan, store, eng, batch_size=batch_size,
                                        backend=backend, progress=bar,
-                                       controller=spec)  # fmt: skip
+                                       controller=spec, first=first)  # fmt: skip
             except KeyboardInterrupt:
                 counts = store.counts()
                 click.echo(
@@ -194,12 +202,15 @@ def sweep(
         )
 
 
-def _check_memory(plan: SweepPlan, done: set[str], sweep_file: Path, backend: str) -> None:
-    """Refuse the sweep before it starts when a run to do would not fit in memory even alone
-    (a batch too large as a whole runs its members one by one instead)."""
+def _check_memory(
+    plan: SweepPlan, done: set[str], sweep_file: Path, backend: str, first: int | None
+) -> None:
+    """Refuse the sweep before it starts when a run to do (of the first ``first``) would not
+    fit in memory even alone (a batch too large as a whole runs its members one by one
+    instead)."""
     from uavform.engine.loop import check_memory  # the engine: only when a sweep runs
 
-    for run in plan.runs:
+    for run in plan.runs if first is None else plan.runs[:first]:
         if run.run_id in done:
             continue
         try:

@@ -61,11 +61,15 @@ class SweepResult:
         return n / self.wall_time_s if self.wall_time_s > 0 else 0.0
 
 
-def make_batches(plan: SweepPlan, skip: set[str], batch_size: int) -> list[Batch]:
-    """Slices of ``batch_size`` consecutive runs, without the run ids in ``skip``."""
+def make_batches(
+    plan: SweepPlan, skip: set[str], batch_size: int, first: int | None = None
+) -> list[Batch]:
+    """Slices of ``batch_size`` consecutive runs among the plan's first ``first`` (``None``:
+    all), without the run ids in ``skip``."""
+    runs = plan.runs if first is None else plan.runs[:first]
     batches = []
-    for start in range(0, len(plan.runs), batch_size):
-        members = [r for r in plan.runs[start : start + batch_size] if r.run_id not in skip]
+    for start in range(0, len(runs), batch_size):
+        members = [r for r in runs[start : start + batch_size] if r.run_id not in skip]
         if members:
             batches.append(
                 Batch(
@@ -116,17 +120,19 @@ def run_sweep(
     backend: str = "auto",
     progress: Callable[[Tally], None] | None = None,
     controller: ControllerSpec | None = None,
+    first: int | None = None,
 ) -> SweepResult:
-    """Run every run of ``plan`` not yet ``done`` in ``store`` on ``engine``, with
-    ``controller`` (``None``: the built-in one).
+    """Run every run of ``plan`` (of its first ``first`` runs; ``None``: all) not yet
+    ``done`` in ``store`` on ``engine``, with ``controller`` (``None``: the built-in one).
 
     ``progress(tally)`` is called once at the start and after every batch written.
     """
     t0 = time.perf_counter()
     done_before = store.done_ids()
-    by_id = {r.run_id: r for r in plan.runs}
-    tally = Tally(total=len(plan.runs), skipped=len(done_before & by_id.keys()))
-    batches = make_batches(plan, done_before, batch_size)
+    runs = plan.runs if first is None else plan.runs[:first]
+    by_id = {r.run_id: r for r in runs}
+    tally = Tally(total=len(runs), skipped=len(done_before & by_id.keys()))
+    batches = make_batches(plan, done_before, batch_size, first)
     session = store.start_session(
         engine.name, getattr(engine, "workers", None), batch_size, backend
     )
