@@ -97,7 +97,7 @@ def plan(command: str) -> list[str] | None:
         if "--controller" in words:
             return [*words, "--dry-run"]  # a numpy-path controller: about 10 s a run
         if "multirotor" in words[2]:
-            return [*words, "--dry-run"]  # RotorPy's multirotor: about 45 s a run
+            return [*words, "--dry-run"]  # RotorPy's multirotor: about 21 s a run, 40 of them
         return _replace(words, "--runs", SWEEP_RUNS)
     if head in ("uavform sweep-report", "uavform show", "uavform scenarios", "uavform replay"):
         if "multirotor" in command:

@@ -2,7 +2,8 @@
 
 Contract: :func:`pick_backend` turns ``--backend auto`` into ``numpy`` for a run that the
 numpy reference flies sooner than numba would compile the kernels (a first ``uavform run paper``
-on a fresh install: about 1 s on numpy against about a minute of compiling), says so on stderr,
+on a fresh install: about 1 s on numpy against half a minute of compiling the whole-run loop, two
+minutes with the per-sample kernels the background compile adds), says so on stderr,
 and starts the compile in the background so that later runs fly compiled
 (:func:`uavform.engine.numba.warm.start_background_warm`). Any other request — ``numpy``,
 ``numba``, a run too large for numpy, kernels already in numba's cache, no numba — is left as
@@ -20,7 +21,8 @@ from uavform.engine.loop import compiled_batch
 
 __all__ = ["NUMPY_BUDGET", "numpy_seconds", "pick_backend"]
 
-#: Seconds of a numpy run beyond which compiling (about a minute, once) is worth the wait.
+#: Seconds of a numpy run beyond which compiling the whole-run loop (about half a minute, once)
+#: is worth the wait.
 NUMPY_BUDGET = 20.0
 
 
@@ -52,9 +54,9 @@ def pick_backend(sc: Scenario, backend: str, *, custom: bool = False) -> str:
         return backend  # compiling is worth it; the engine says "compiling …" while it does
     pid = start_background_warm()
     later = (
-        f"they compile in the background now (process {pid}, about a minute, once)"
+        f"they compile in the background now (process {pid}, one to two minutes, once)"
         if pid is not None
-        else "the first compiled run compiles them (about a minute, once)"
+        else "the first compiled run compiles them (about half a minute, once)"
     )
     print(
         f"note: numba's kernels are not compiled yet, so this run flies on numpy (about "
