@@ -1,8 +1,15 @@
 """A user's controller through a sweep: this process, local workers and a Dask cluster give
-the same rows, each row names the controller, and the file need not exist on the workers."""
+the same rows, each row names the controller, and the file need not exist on the workers; a
+database holds one controller's runs (another, or another version of its file, is refused),
+and its report names it and reruns its runs with it."""
 
 from __future__ import annotations
 
+import json
+import re
+import shlex
+import shutil
+import sqlite3
 import textwrap
 from pathlib import Path
 from typing import Any
@@ -16,7 +23,7 @@ from uavform.results.metrics import METRIC_DESCRIPTIONS
 from uavform.sweep.engines import DaskEngine, Engine, InlineEngine, LocalEngine
 from uavform.sweep.runner import open_store, run_sweep
 from uavform.sweep.spec import SweepPlan, load_sweep
-from uavform.sweep.store import read_runs
+from uavform.sweep.store import StoreError, read_runs, read_sweep
 
 STUDY = """
     base = "paper"
@@ -63,7 +70,7 @@ def setup(tmp_path_factory: pytest.TempPathFactory) -> tuple[SweepPlan, Controll
 
 
 def _rows(plan: SweepPlan, spec: ControllerSpec, db: Path, engine: Engine) -> dict[str, Any]:
-    with engine, open_store(plan, db) as store:
+    with engine, open_store(plan, db, controller=spec) as store:
         result = run_sweep(plan, store, engine, batch_size=2, backend="numpy", controller=spec)
     assert (result.tally.done, result.tally.failed) == (3, 0)
     rows = read_runs(db)
@@ -95,3 +102,100 @@ def test_the_sweep_command_gives_the_controller_its_own_database(
     assert main(args) == 0
     assert Path("study.Damped.sqlite").is_file() and not Path("study.sqlite").exists()
     assert main(["sweep", "study.toml", "--controller", "nowhere.py:Damped"]) == 2
+
+
+def _error_line(capsys: pytest.CaptureFixture[str]) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    return err[-1] if err else ""
+
+
+def test_a_database_holds_one_controllers_runs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    Path("study.toml").write_text(textwrap.dedent(STUDY), encoding="utf-8")
+    Path("damped.py").write_text(CONTROLLER, encoding="utf-8")
+    base = ["sweep", "study.toml", "--engine", "inline", "--db", "x.sqlite"]
+    mine = [*base, "--controller", "damped.py:Damped"]
+    assert main(mine) == 0
+    before = read_runs("x.sqlite")
+    capsys.readouterr()
+    # the built-in controller into the same database: refused, before any run
+    assert main(base) == 2
+    line = _error_line(capsys)
+    assert line.startswith("error: --db: x.sqlite: holds the runs of Damped of damped.py")
+    assert "this command flies the built-in controller" in line
+    # the same name, other code: refused too
+    Path("damped.py").write_text(CONTROLLER.replace("0.5 *", "0.6 *"), encoding="utf-8")
+    assert main(mine) == 2
+    assert "holds the runs of Damped of damped.py (source sha256" in _error_line(capsys)
+    assert read_runs("x.sqlite") == before  # nothing written by the refused commands
+    # the file as it was: a resume, and the Python API refuses a mix as well
+    Path("damped.py").write_text(CONTROLLER, encoding="utf-8")
+    assert main(mine) == 0
+    assert "already done" in capsys.readouterr().out
+    plan = load_sweep(Path("study.toml"))
+    with pytest.raises(StoreError, match="holds the runs of Damped"):
+        open_store(plan, Path("x.sqlite"))
+    spec = ControllerSpec.parse("damped.py:Damped")
+    with (
+        InlineEngine() as engine,
+        open_store(plan, Path("x.sqlite"), controller=spec) as store,
+        pytest.raises(StoreError, match="not of the built-in controller"),
+    ):
+        run_sweep(plan, store, engine, backend="numpy")  # the store's controller left out
+    # and the other way round: a database of the built-in controller refuses a user's
+    assert main([*base[:-1], "paper.sqlite"]) == 0
+    assert main([*base[:-1], "paper.sqlite", "--controller", "damped.py:Damped"]) == 2
+    assert "holds the runs of the built-in controller" in _error_line(capsys)
+
+
+def test_a_database_made_before_identities_were_kept(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    Path("study.toml").write_text(textwrap.dedent(STUDY), encoding="utf-8")
+    Path("damped.py").write_text(CONTROLLER, encoding="utf-8")
+    base = ["sweep", "study.toml", "--engine", "inline", "--backend", "numpy", "--runs", "2"]
+    assert main([*base, "--db", "old.sqlite"]) == 0
+    assert main([*base, "--db", "theirs.sqlite", "--controller", "damped.py:Damped"]) == 0
+    for db in ("old.sqlite", "theirs.sqlite"):  # as an earlier uavform wrote them
+        with sqlite3.connect(db) as conn:
+            conn.execute("ALTER TABLE sweep DROP COLUMN entrant")
+    capsys.readouterr()
+    # built-in runs (their provenance says so): the built-in controller resumes them
+    assert main(["sweep", "study.toml", "--engine", "inline", "--db", "old.sqlite"]) == 0
+    assert read_sweep("old.sqlite")["entrant"]["controller"] == "paper"
+    # a user's runs whose source was never kept: no controller may add to them
+    assert main(["sweep", "study.toml", "--db", "theirs.sqlite", "--controller",
+                 "damped.py:Damped"]) == 2  # fmt: skip
+    assert "recorded before" not in (line := _error_line(capsys))
+    assert "holds the runs of damped of a file not recorded" in line
+
+
+def test_the_report_names_the_controller_and_its_reruns_fly_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    Path("study.toml").write_text(textwrap.dedent(STUDY), encoding="utf-8")
+    Path("damped.py").write_text(CONTROLLER, encoding="utf-8")
+    sweep_args = ["sweep", "study.toml", "--engine", "inline", "--controller", "damped.py:Damped"]
+    assert main(sweep_args) == 0
+    assert main(["sweep-report", "study.Damped.sqlite", "--worst", "1", "--no-export"]) == 0
+    report = Path("study.Damped-report/report.md").read_text(encoding="utf-8")
+    assert "Flown by `Damped` of `damped.py` (source sha256" in report
+    rerun = re.search(
+        r"`(uavform run scenarios/\S+ --controller damped.py:Damped --out \S+)`", report
+    )
+    assert rerun is not None
+    monkeypatch.chdir("study.Damped-report")
+    shutil.copy(tmp_path / "damped.py", "damped.py")
+    words = shlex.split(rerun.group(1))
+    assert main([*words[1:], "--no-figures", "--no-replay"]) == 0
+    metrics = json.loads((Path(words[-1]) / "metrics.json").read_text(encoding="utf-8"))
+    row = {r["run_id"]: r for r in read_runs(tmp_path / "study.Damped.sqlite")}[
+        Path(words[-1]).name
+    ]
+    assert metrics["provenance"]["controller"] == "damped"
+    for key in ("min_separation", "min_obstacle_clearance", "mean_control_accel", "stalls"):
+        assert metrics[key] == row[key], key

@@ -27,6 +27,7 @@ from rich.progress import (
 from uavform.cli.options import controller_option, parse_controllers
 from uavform.config.memory import RunTooLargeError
 from uavform.config.scenario import ScenarioError
+from uavform.controllers.loader import ControllerSpec
 from uavform.sweep.engines import DaskEngine, Engine, InlineEngine, LocalEngine
 from uavform.sweep.runner import DEFAULT_BATCH_SIZE, Tally, make_batches, open_store, run_sweep
 from uavform.sweep.spec import SweepPlan, load_sweep
@@ -149,7 +150,7 @@ def sweep(
     spec = None if controller is None else parse_controllers([controller])[0]
     suffix = ".sqlite" if spec is None else f".{spec.attribute}.sqlite"
     db = db if db is not None else sweep_file.with_suffix(suffix)
-    done = _done_in(plan, db, must_exist=resume)
+    done = _done_in(plan, db, must_exist=resume, controller=spec)
     wanted = plan.runs if first is None else plan.runs[:first]
     pending = sum(r.run_id not in done for r in wanted)
     if dry_run:
@@ -165,7 +166,7 @@ def sweep(
     # the engine first: a cluster that cannot be reached leaves no database behind
     with make_engine(engine, n_workers, address) as eng:
         try:
-            store = open_store(plan, db)
+            store = open_store(plan, db, controller=spec)
         except StoreError as exc:
             raise ScenarioError([f"error: --db: {exc}"]) from None
         with store:
@@ -221,12 +222,15 @@ def _check_memory(
             ) from None
 
 
-def _done_in(plan: SweepPlan, db: Path, *, must_exist: bool) -> set[str]:
-    """Run ids already done in ``db``, checking that it belongs to ``plan``; creates nothing."""
+def _done_in(
+    plan: SweepPlan, db: Path, *, must_exist: bool, controller: ControllerSpec | None
+) -> set[str]:
+    """Run ids already done in ``db``, checking that it belongs to ``plan`` flown by
+    ``controller``; creates nothing."""
     if not db.exists() and not must_exist:
         return set()
     try:
-        with open_store(plan, db, must_exist=True) as store:
+        with open_store(plan, db, must_exist=True, controller=controller) as store:
             return store.done_ids() & {r.run_id for r in plan.runs}
     except StoreError as exc:
         raise ScenarioError([f"error: --db: {exc}"]) from None

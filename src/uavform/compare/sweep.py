@@ -152,7 +152,7 @@ def run_variant_sweeps(
             def bar(t: Tally, _name: str = name) -> None:
                 progress(_name, t)
 
-        with open_store(vplan, db) as store:
+        with open_store(vplan, db, controller=variant.controller) as store:
             result = run_sweep(
                 vplan, store, engine, batch_size=batch_size, backend="numpy", progress=bar,
                 controller=variant.controller,

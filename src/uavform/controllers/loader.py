@@ -15,12 +15,17 @@ from __future__ import annotations
 import hashlib
 import sys
 import types
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from uavform.controllers.contract import Controller
 
-__all__ = ["ControllerLoadError", "ControllerSpec"]
+__all__ = ["BUILT_IN", "ControllerLoadError", "ControllerSpec", "identity_label", "identity_of"]
+
+#: The identity of the built-in controller (the one the scenario describes).
+BUILT_IN: dict[str, str | None] = {"controller": "paper", "file": None, "source_sha256": None}
 
 
 class ControllerLoadError(ValueError):
@@ -65,6 +70,17 @@ class ControllerSpec:
     def label(self) -> str:
         """``NAME`` of ``FILE.py``, for messages."""
         return f"{self.attribute} of {self.path}"
+
+    @property
+    def source_sha256(self) -> str:
+        """The first 16 hex digits of the sha256 of the file's text: what tells two versions
+        of one controller apart."""
+        return hashlib.sha256(self.source.encode()).hexdigest()[:16]
+
+    @property
+    def option(self) -> str:
+        """``FILE.py:NAME``, as given on the command line."""
+        return f"{self.path}:{self.attribute}"
 
     def _module(self) -> types.ModuleType:
         digest = hashlib.sha256(self.source.encode()).hexdigest()[:12]
@@ -116,3 +132,24 @@ class ControllerSpec:
                 f"function returning one (got {type(made).__name__})"
             )
         return made
+
+
+def identity_of(spec: ControllerSpec | None) -> dict[str, str | None]:
+    """What flew: ``controller`` (``NAME``, or ``"paper"`` for the built-in one), ``file``
+    (``FILE.py`` as given, or ``None``) and ``source_sha256`` (16 hex digits of the file's
+    text, or ``None``). Two runs of one identity flew the same code."""
+    if spec is None:
+        return dict(BUILT_IN)
+    return {"controller": spec.attribute, "file": spec.path, "source_sha256": spec.source_sha256}
+
+
+def identity_label(identity: Mapping[str, Any] | None) -> str:
+    """An identity in words, for messages and reports."""
+    if identity is None:
+        return "an unrecorded controller"
+    if identity.get("file") is None:
+        return "the built-in controller"
+    return (
+        f"{identity['controller']} of {identity['file']} "
+        f"(source sha256 {identity['source_sha256']})"
+    )

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -212,7 +213,7 @@ def _write(
                                   threshold_label=line_label)  # fmt: skip
         figures.append(_save(fig, out / f"{key}.png"))
         md += [f"![{title}]({key}.png)", ""]
-    md += _worst(done, failed, worst, out)
+    md += _worst(done, failed, worst, out, _controller_option(sweep.get("entrant")))
     exports: tuple[Path, ...] = ()
     if export and rows:
         exports = _export(rows, out)
@@ -236,6 +237,8 @@ def _header(
         f"{len(done)} done, {len(failed)} failed"
         + (f", **{missing} not run yet** (rerun the sweep to finish it)" if missing else "")
         + ".",
+        "",
+        _flown_by(sweep.get("entrant")),
         "",
     ]
     sessions = [s for s in sweep["sessions"] if s["done"] or s["failed"]]
@@ -277,7 +280,7 @@ def _threshold(kind: str | None, done: list[dict[str, Any]]) -> tuple[float | No
 
 
 def _worst(
-    done: list[dict[str, Any]], failed: list[dict[str, Any]], n: int, out: Path
+    done: list[dict[str, Any]], failed: list[dict[str, Any]], n: int, out: Path, option: str
 ) -> list[str]:
     lines = ["## Worst runs", "",
              "The runs that came closest to an obstacle and closest to another UAV. Each "
@@ -296,7 +299,7 @@ def _worst(
                 f"| `{r['run_id']}` | {r['grid_point']} | {r['sample']} | "
                 f"{_fmt(r['min_obstacle_clearance'])} | {_fmt(r['min_separation'])} | "
                 f"{r['obstacle_contacts']} | {'yes' if r['_ok']['all'] else 'no'} | "
-                f"`{_write_scenario(r, out)}` |"
+                f"`{_write_scenario(r, out, option)}` |"
             )
         lines.append("")
     if failed:
@@ -307,7 +310,7 @@ def _worst(
             cut = last if len(last) <= _ERROR_CHARS else last[: _ERROR_CHARS - 1] + "…"
             lines.append(
                 f"| `{r['run_id']}` | {r['grid_point']} | {r['sample']} | "
-                f"{cut.replace('|', '/')} | `{_write_scenario(r, out)}` |"
+                f"{cut.replace('|', '/')} | `{_write_scenario(r, out, option)}` |"
             )
         lines.append("")
     return lines
@@ -318,10 +321,33 @@ def _worst(
 _ERROR_CHARS = 240
 
 
-def _write_scenario(row: dict[str, Any], out: Path) -> str:
+def _write_scenario(row: dict[str, Any], out: Path, option: str) -> str:
     path = out / "scenarios" / f"{row['run_id']}.toml"
     path.write_text(row["scenario"], encoding="utf-8")
-    return f"uavform run scenarios/{path.name} --out runs/{row['run_id']}"
+    return f"uavform run scenarios/{path.name}{option} --out runs/{row['run_id']}"
+
+
+def _controller_option(entrant: dict[str, Any] | None) -> str:
+    """`` --controller FILE.py:NAME`` for the reruns of a user's controller's runs (the file
+    as the sweep was given it), or nothing for the built-in controller."""
+    if entrant is None or entrant.get("file") is None or entrant.get("unverified"):
+        return ""
+    return f" --controller {shlex.quote(str(entrant['file']) + ':' + str(entrant['controller']))}"
+
+
+def _flown_by(entrant: dict[str, Any] | None) -> str:
+    """The line of the header that names the controller of the runs."""
+    if entrant is None:
+        return "No controller recorded yet (no run done)."
+    if entrant.get("unverified"):
+        return (f"Flown by `{entrant['controller']}` (recorded before uavform kept a "
+                "controller's source: add its `--controller FILE.py:NAME` to the reruns "
+                "below).")  # fmt: skip
+    if entrant.get("file") is None:
+        return "Flown by the built-in controller (docs/model.md, with the scenario's options)."
+    return (f"Flown by `{entrant['controller']}` of `{entrant['file']}` (source sha256 "
+            f"`{entrant['source_sha256']}`); the reruns below fly it from that file, which "
+            "must still hold that source.")  # fmt: skip
 
 
 def _save(fig: Any, path: Path) -> Path:

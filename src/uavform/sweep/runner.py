@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from uavform.controllers.loader import ControllerSpec
+from uavform.controllers.loader import ControllerSpec, identity_of
 from uavform.sweep.criteria import bounds_of, judge
 from uavform.sweep.engines import Batch, Engine
 from uavform.sweep.spec import RunSpec, SweepPlan
@@ -81,8 +81,16 @@ def make_batches(
     return batches
 
 
-def open_store(plan: SweepPlan, db: Path, *, must_exist: bool = False) -> SweepStore:
-    """Open (or create) the database of ``plan`` at ``db``."""
+def open_store(
+    plan: SweepPlan,
+    db: Path,
+    *,
+    must_exist: bool = False,
+    controller: ControllerSpec | None = None,
+) -> SweepStore:
+    """Open (or create) the database of ``plan`` flown by ``controller`` (``None``: the
+    built-in one) at ``db``; a database of another sweep or of another controller (or another
+    version of its file) raises :class:`~uavform.sweep.store.StoreError`."""
     from uavform import __version__
 
     return SweepStore.open(
@@ -96,6 +104,7 @@ def open_store(plan: SweepPlan, db: Path, *, must_exist: bool = False) -> SweepS
             "fingerprint": plan.fingerprint,
             "version": __version__,
             "grid": plan.file.grid,
+            "entrant": identity_of(controller),
         },
         must_exist=must_exist,
     )
@@ -123,10 +132,13 @@ def run_sweep(
     first: int | None = None,
 ) -> SweepResult:
     """Run every run of ``plan`` (of its first ``first`` runs; ``None``: all) not yet
-    ``done`` in ``store`` on ``engine``, with ``controller`` (``None``: the built-in one).
+    ``done`` in ``store`` on ``engine``, with ``controller`` (``None``: the built-in one),
+    which must be the one whose runs ``store`` holds (else
+    :class:`~uavform.sweep.store.StoreError`).
 
     ``progress(tally)`` is called once at the start and after every batch written.
     """
+    store.check_entrant(identity_of(controller))
     t0 = time.perf_counter()
     done_before = store.done_ids()
     runs = plan.runs if first is None else plan.runs[:first]

@@ -1,7 +1,9 @@
 """The results database of a sweep: SQLite in WAL mode, written by the submitting process only.
 
 Contract: one file holds one sweep. Table ``sweep`` (one row) describes it — the sweep file's
-text, seed, run count, fingerprint of its run ids, creation time, uavform version; table
+text, seed, run count, fingerprint of its run ids, creation time, uavform version, and the
+``entrant`` whose runs it holds (the controller's identity,
+:func:`~uavform.controllers.loader.identity_of`: a database of another one is refused); table
 ``runs`` holds one row per run — ``run_id`` (primary key), ``status`` (``done`` / ``failed``),
 the grid point, sample and drawn parameters, every metric of
 :data:`~uavform.results.metrics.METRIC_DESCRIPTIONS` in its own column (list-valued ones as JSON
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import sqlite3
 import sys
 from collections.abc import Callable, Collection, Iterable, Iterator, Mapping, Sequence
@@ -26,6 +29,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Self
 
+from uavform.controllers.loader import BUILT_IN, identity_label
 from uavform.disturbances.record import DISTURBANCE_METRICS
 from uavform.results.metrics import METRIC_DESCRIPTIONS
 from uavform.results.provenance import PROVENANCE_KEYS
@@ -44,6 +48,7 @@ __all__ = [
     "read_runs",
     "read_sweep",
     "recognise",
+    "recorded_entrant",
     "utc_now",
 ]
 
@@ -208,7 +213,9 @@ class SweepStore(WalDatabase):
     ) -> SweepStore:
         """Open (or create) the database at ``path`` for the sweep described by ``sweep``
         (keys ``name``, ``file``, ``file_text``, ``seed``, ``runs``, ``fingerprint``,
-        ``version``). Raises :class:`StoreError` when the file holds something else."""
+        ``version`` and ``entrant``, the controller's identity; without it, the built-in
+        controller). Raises :class:`StoreError` when the file holds something else: another
+        sweep, or the runs of another controller (or of another version of its file)."""
         path = Path(path)
         if must_exist and not path.is_file():
             raise StoreError(f"{path}: no such database to resume")
@@ -223,7 +230,7 @@ class SweepStore(WalDatabase):
         if fresh:
             store._create(sweep)
         else:
-            store._add_columns()
+            store._add_columns(sweep.get("entrant", BUILT_IN))
         return store
 
     def _create(self, sweep: Mapping[str, Any]) -> None:
@@ -235,7 +242,7 @@ class SweepStore(WalDatabase):
                  schema INTEGER NOT NULL, name TEXT NOT NULL, file TEXT NOT NULL,
                  file_text TEXT NOT NULL, seed INTEGER NOT NULL, runs INTEGER NOT NULL,
                  fingerprint TEXT NOT NULL, created TEXT NOT NULL, version TEXT NOT NULL,
-                 python TEXT NOT NULL, grid TEXT NOT NULL)""",
+                 python TEXT NOT NULL, grid TEXT NOT NULL, entrant TEXT)""",
             f"""CREATE TABLE runs (
                  run_id TEXT PRIMARY KEY,
                  run_index INTEGER NOT NULL, grid_point INTEGER NOT NULL,
@@ -257,11 +264,12 @@ class SweepStore(WalDatabase):
             for statement in statements:
                 conn.execute(statement)
             conn.execute(
-                "INSERT INTO sweep VALUES (1, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "INSERT INTO sweep VALUES (1, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     _SCHEMA_VERSION, sweep["name"], sweep["file"], sweep["file_text"],
                     sweep["seed"], sweep["runs"], sweep["fingerprint"], utc_now(),
                     sweep["version"], sys.version.split()[0], json.dumps(sweep["grid"]),
+                    json.dumps(sweep.get("entrant", BUILT_IN)),
                 ),
             )  # fmt: skip
         except BaseException:
@@ -269,8 +277,16 @@ class SweepStore(WalDatabase):
             raise
         conn.commit()
 
-    def _add_columns(self) -> None:
-        """The columns added to uavform since the database was made."""
+    def _add_columns(self, entrant: Mapping[str, Any]) -> None:
+        """The columns added to uavform since the database was made; the sweep's ``entrant``
+        written where it was not recorded (checked to match its runs before)."""
+        sweep_cols = {r[1] for r in self.conn.execute("PRAGMA table_info(sweep)")}
+        with self.conn:
+            if "entrant" not in sweep_cols:
+                self.conn.execute("ALTER TABLE sweep ADD COLUMN entrant TEXT")
+            self.conn.execute(
+                "UPDATE sweep SET entrant = ? WHERE entrant IS NULL", (json.dumps(entrant),)
+            )
         have = {r[1] for r in self.conn.execute("PRAGMA table_info(runs)")}
         with self.conn:  # metrics and provenance added to uavform since the database was made
             for key in METRIC_COLUMNS:
@@ -281,6 +297,15 @@ class SweepStore(WalDatabase):
                     self.conn.execute(f"ALTER TABLE runs ADD COLUMN {_q(key)} TEXT")
 
     # -- use ------------------------------------------------------------------------------------
+    def check_entrant(self, identity: Mapping[str, Any]) -> None:
+        """Raise :class:`StoreError` unless the runs here are those of ``identity``."""
+        recorded = recorded_entrant(self.conn)
+        if recorded is not None and not _same_code(recorded, identity):
+            raise StoreError(
+                f"{self.path}: holds the runs of {identity_label(recorded)}, not of "
+                f"{identity_label(identity)} (open it with the controller that made it)"
+            )
+
     def done_ids(self) -> set[str]:
         """Run ids already ``done`` (skipped on resume)."""
         return {r[0] for r in self.conn.execute("SELECT run_id FROM runs WHERE status = 'done'")}
@@ -340,7 +365,8 @@ class SweepStore(WalDatabase):
 
 
 def _same_sweep(path: Path, conn: sqlite3.Connection, sweep: Mapping[str, Any]) -> None:
-    """Refuse a sweep database (open on ``conn``) that holds another sweep than ``sweep``."""
+    """Refuse a sweep database (open on ``conn``) that holds another sweep than ``sweep``, or
+    the runs of another entrant than ``sweep["entrant"]``."""
     row = conn.execute("SELECT fingerprint, name, created FROM sweep").fetchone()
     if row is None or row[0] != sweep["fingerprint"]:
         what = f"sweep {row[1]!r} created {row[2]}" if row else "no sweep"
@@ -348,6 +374,58 @@ def _same_sweep(path: Path, conn: sqlite3.Connection, sweep: Mapping[str, Any]) 
             f"{path}: holds another sweep ({what}); its runs differ from this file's "
             "(choose another --db, or delete the file to start over)"
         )
+    asked = sweep.get("entrant", BUILT_IN)
+    recorded = recorded_entrant(conn)
+    if recorded is None or _same_code(recorded, asked):
+        return
+    raise StoreError(
+        f"{path}: holds the runs of {identity_label(recorded)}, and this command flies "
+        f"{identity_label(asked)} (choose another --db, or delete the file to start over)"
+    )
+
+
+def _same_code(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
+    """Two identities of the same code: the same controller name and the same source (the
+    file may have moved)."""
+    return bool(
+        a.get("controller") == b.get("controller")
+        and a.get("source_sha256") == b.get("source_sha256")
+        and not a.get("unverified")
+    )
+
+
+#: A controller name in the provenance of a run of the built-in controller (``paper``, or
+#: wrapped by its options: ``limit(cbf(paper))``).
+_BUILT_IN_NAME = re.compile(r"(\w+\()*paper\)*")
+
+
+def recorded_entrant(conn: sqlite3.Connection) -> dict[str, Any] | None:
+    """The entrant whose runs the sweep database on ``conn`` holds: its recorded identity; in
+    a database made before identities were recorded, the built-in controller when every run's
+    provenance names it, an ``unverified`` identity when a run names another (its source was
+    never recorded), and ``None`` when no run names any."""
+    cols = {r[1] for r in conn.execute("PRAGMA table_info(sweep)")}
+    if "entrant" in cols:
+        text = conn.execute("SELECT entrant FROM sweep").fetchone()[0]
+        if text is not None:
+            try:
+                return dict(json.loads(text))
+            except (json.JSONDecodeError, TypeError, ValueError):
+                return {"controller": "?", "file": "?", "source_sha256": None, "unverified": True}
+    run_cols = {r[1] for r in conn.execute("PRAGMA table_info(runs)")}
+    if "controller" not in run_cols:
+        return None
+    names = {r[0] for r in conn.execute("SELECT DISTINCT controller FROM runs")} - {None}
+    if not names:
+        return None
+    if all(_BUILT_IN_NAME.fullmatch(str(n)) for n in names):
+        return dict(BUILT_IN)
+    return {
+        "controller": ", ".join(sorted(map(str, names))),
+        "file": "a file not recorded",
+        "source_sha256": "not recorded",
+        "unverified": True,
+    }
 
 
 def _cell(key: str, value: Any) -> Any:
@@ -380,6 +458,7 @@ def read_sweep(path: str | Path) -> dict[str, Any]:
         if row is None:
             raise StoreError(f"{path}: has no sweep row")
         out = decoded(Path(path), dict(row), ("grid",))
+        out["entrant"] = recorded_entrant(conn)
         out["sessions"] = [dict(r) for r in conn.execute("SELECT * FROM sessions ORDER BY id")]
         return out
 
