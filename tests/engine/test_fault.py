@@ -177,6 +177,7 @@ def test_run_exits_2_with_the_cause_and_writes_what_flew(
     err = capsys.readouterr().err
     assert "error: paper: non-finite command from the controller at sample 20" in err
     assert "UAV 1: nan" in err and f"wrote what flew to {out}" in err
+    assert f"keeps samples 0-19 (NanLater of {NAN_LATER})" in err  # whose command it was
     metrics = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
     assert metrics["fault"]["sample"] == 20 and metrics["steps"] == 19
     assert "**Stopped early.** Non-finite command" in (out / "report.md").read_text("utf-8")

@@ -237,9 +237,10 @@ def run(
     fault = result.fault
     if fault is not None:  # the folder holds what flew; the run is not a result
         report = folder / "report.md"
+        whose = "" if spec is None or fault.source != "controller" else f" ({spec.label})"
         raise _InputError(
             [
-                f"error: {sc.name}: {fault.text()}",
+                f"error: {sc.name}: {fault.text()}{whose}",
                 f"wrote what flew to {folder}/ (report: {report})",
             ]
         )

@@ -196,8 +196,16 @@ class Controller(ABC):
     and :meth:`reset` (calling ``super().reset(setup)``) to set up per-batch state.
     """
 
-    #: Shown in reports, comparisons and provenance.
+    #: Shown in reports, comparisons and provenance; a subclass that sets none gets its class
+    #: name.
     name: ClassVar[str] = "controller"
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "name" not in cls.__dict__ and not any(
+            "name" in base.__dict__ for base in cls.__mro__[1:] if base is not Controller
+        ):
+            cls.name = cls.__name__
 
     setup: Setup
 
