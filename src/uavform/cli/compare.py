@@ -18,7 +18,7 @@ import click
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from uavform.cli.options import controller_option, parse_controllers
+from uavform.cli.options import check_params, controller_option, parse_controllers
 from uavform.compare.folder import check_compare_folder, write_compare_folder
 from uavform.compare.variants import (
     VARIANTS,
@@ -123,14 +123,20 @@ def compare(
     --sweep, over a sweep's scenarios — and write comparison.json, comparison.md and overlay
     figures into one folder."""
     names: list[str | Variant] = list(parse_variants(variants_text))
-    for spec in parse_controllers(controllers):
+    specs = parse_controllers(controllers)
+    for spec in specs:
         taken = [n if isinstance(n, str) else n.name for n in names]
         names.append(user_variant(spec, taken))
     sc = load_scenario(scenario, dict(parse_override(s) for s in sets))
+    if sc.controller.params and not specs:
+        check_params([None], [sc])  # the parameters of a controller of one's own, and none
     names = _applicable(sc, names, explicit=variants_text is not None)
     if runs is not None and sweep_file is None:
         raise ScenarioError(["error: --runs: needs --sweep"])
+    check_params(specs, [sc])
     plan = None if sweep_file is None else _sweep_plan(sweep_file, sc, names, runs)
+    if plan is not None:
+        check_params(specs, (r.scenario for r in plan.runs), str(sweep_file))
     folder = out if out is not None else Path("runs") / f"compare-{sc.name}"
     problem = output_path_problem(folder)
     if problem is not None:

@@ -33,7 +33,7 @@ from uavform.config.scenario import (
     parse_override,
 )
 from uavform.controllers.contract import CommandError
-from uavform.controllers.loader import ControllerLoadError
+from uavform.controllers.loader import ControllerLoadError, made_for
 from uavform.engine.loop import simulate
 from uavform.figures.workers import FigureWorkers
 from uavform.output.folder import (
@@ -213,7 +213,7 @@ def run(
                 result = simulate(
                     sc,
                     progress=bar,
-                    controller=None if spec is None else spec.make(),
+                    controller=made_for(spec, sc.controller.params),
                     record_every=record_every,
                     metrics_only=metrics_only,
                     backend=engine,  # type: ignore[arg-type]

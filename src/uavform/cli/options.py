@@ -10,13 +10,16 @@ prints as ``error:`` with exit status 2).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
-from uavform.controllers.loader import ControllerSpec
+from uavform.controllers.loader import ControllerLoadError, ControllerSpec, by_params, check_for
 
-__all__ = ["controller_option", "parse_controllers"]
+if TYPE_CHECKING:
+    from uavform.config.scenario import Scenario
+
+__all__ = ["check_params", "controller_option", "parse_controllers"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -42,3 +45,21 @@ def controller_option(*, multiple: bool = False, extra: str = "") -> Callable[[F
 def parse_controllers(values: Iterable[str]) -> list[ControllerSpec]:
     """Each ``FILE.py:NAME``, read and checked."""
     return [ControllerSpec.parse(v) for v in values]
+
+
+def check_params(
+    specs: Iterable[ControllerSpec | None], scenarios: Iterable[Scenario], where: str = ""
+) -> None:
+    """Refuse, before any run, a ``[controller.params]`` of ``scenarios`` that a controller of
+    ``specs`` (``None``: the built-in one, which takes none) would not take; ``where`` names
+    the file in the message."""
+    distinct = by_params([sc.controller.params for sc in scenarios])
+    for spec in specs:
+        for params, _ in distinct:
+            try:
+                check_for(spec, params)
+            except ControllerLoadError as exc:
+                if not where:
+                    raise
+                detail = str(exc).removeprefix("error: ")
+                raise ControllerLoadError(f"error: {where}: {detail}") from None

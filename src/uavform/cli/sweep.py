@@ -24,7 +24,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from uavform.cli.options import controller_option, parse_controllers
+from uavform.cli.options import check_params, controller_option, parse_controllers
 from uavform.config.memory import RunTooLargeError
 from uavform.config.scenario import ScenarioError
 from uavform.controllers.loader import ControllerSpec
@@ -148,6 +148,7 @@ def sweep(
         raise ScenarioError(["error: --address: needs --engine dask"])
     plan = load_sweep(sweep_file)
     spec = None if controller is None else parse_controllers([controller])[0]
+    check_params([spec], (r.scenario for r in plan.runs), str(sweep_file))
     suffix = ".sqlite" if spec is None else f".{spec.attribute}.sqlite"
     db = db if db is not None else sweep_file.with_suffix(suffix)
     done = _done_in(plan, db, must_exist=resume, controller=spec)

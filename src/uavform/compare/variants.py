@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from uavform.config.scenario import Scenario, ScenarioError
-from uavform.controllers.loader import ControllerSpec
+from uavform.controllers.loader import ControllerSpec, made_for
 from uavform.engine.loop import simulate
 from uavform.results.run import Run
 
@@ -59,7 +59,7 @@ class Variant:
 def user_variant(spec: ControllerSpec, taken: Sequence[str] = ()) -> Variant:
     """A user's controller as one more variant, named by its ``name`` (made unique against
     ``taken`` with a numeric suffix)."""
-    base = str(getattr(spec.make(), "name", spec.attribute)) or spec.attribute
+    base = spec.display_name()
     name, i = base, 2
     while name in taken or name in VARIANTS:
         name, i = f"{base}-{i}", i + 1
@@ -160,8 +160,14 @@ def parse_variants(text: str | None) -> list[str]:
 
 def variant_scenario(scenario: Scenario, variant: Variant | str) -> Scenario:
     """``scenario`` with the overrides of ``variant`` (or of the variant of that name)
-    applied (validated; name kept)."""
-    return scenario.with_overrides(resolve_variant(variant).overrides)
+    applied (validated; name kept). A built-in variant flies without the scenario's
+    ``[controller.params]``: those are the arguments of a controller of the user's."""
+    v = resolve_variant(variant)
+    out = scenario.with_overrides(v.overrides)
+    if v.controller is None and out.controller.params:
+        options = out.controller.model_copy(update={"params": {}})
+        out = out.model_copy(update={"controller": options})
+    return out
 
 
 def variant_problem(scenario: Scenario, variant: Variant | str) -> str | None:
@@ -211,7 +217,7 @@ def compare_scenario(
                 progress(_name, done, total)
 
         t0 = time.perf_counter()
-        made = None if variant.controller is None else variant.controller.make()
+        made = made_for(variant.controller, sc.controller.params)
         run = simulate(sc, progress=bar, backend="numpy", controller=made)
         wall = time.perf_counter() - t0
         out.append(VariantResult(name, run, run.metrics(), wall, variant))

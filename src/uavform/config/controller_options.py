@@ -34,7 +34,10 @@ class ControllerOptions(BaseModel):
     ``safety_filter = "cbf"`` replaces the APF terms by a CBF-QP filter on the tracking command
     with margin ``cbf_margin`` (m), pair distance ``cbf_pair_distance`` (m, ``None`` =
     ``control.d_col``), gains ``cbf_k1`` (1/s) and ``cbf_k0`` (1/s²) and sensing radius
-    ``cbf_range`` (m).
+    ``cbf_range`` (m). ``params``: the keyword arguments a user's controller (``--controller
+    FILE.py:NAME``) is called with, checked against its signature where it is made
+    (:meth:`~uavform.controllers.loader.ControllerSpec.make`); the built-in controller takes
+    none.
     """
 
     model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False, frozen=True)
@@ -63,6 +66,11 @@ class ControllerOptions(BaseModel):
     cbf_k1: float = Field(4.0, gt=0, description="CBF gain k1 on ḣ, 1/s")
     cbf_k0: float = Field(4.0, gt=0, description="CBF gain k0 on h, 1/s²")
     cbf_range: float = Field(50.0, gt=0, description="CBF sensing radius, m")
+    params: dict[str, bool | int | float | str] = Field(
+        default_factory=dict,
+        description="keyword arguments of a controller of your own (--controller FILE.py:NAME),"
+        " checked against its signature; the built-in controller takes none",
+    )
 
     @field_validator("safety_filter")
     @classmethod

@@ -13,16 +13,27 @@ user names it — on the command line or in Python — never from a scenario or 
 from __future__ import annotations
 
 import hashlib
+import inspect
+import json
 import sys
 import types
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from uavform.controllers.contract import Controller
 
-__all__ = ["BUILT_IN", "ControllerLoadError", "ControllerSpec", "identity_label", "identity_of"]
+__all__ = [
+    "BUILT_IN",
+    "ControllerLoadError",
+    "ControllerSpec",
+    "by_params",
+    "check_for",
+    "identity_label",
+    "identity_of",
+    "made_for",
+]
 
 #: The identity of the built-in controller (the one the scenario describes).
 BUILT_IN: dict[str, str | None] = {"controller": "paper", "file": None, "source_sha256": None}
@@ -63,7 +74,8 @@ class ControllerSpec:
                 "file is expected"
             ) from None
         spec = cls(str(path), name, source)
-        spec.make()
+        if not _required(spec._target()):  # else made where its parameters are known
+            spec.make()
         return spec
 
     @property
@@ -76,6 +88,14 @@ class ControllerSpec:
         """The first 16 hex digits of the sha256 of the file's text: what tells two versions
         of one controller apart."""
         return hashlib.sha256(self.source.encode()).hexdigest()[:16]
+
+    def display_name(self) -> str:
+        """The controller's ``name`` (made with no parameters when it needs none; else its
+        class's), for tables."""
+        target = self._target()
+        if not _required(target):
+            return str(getattr(self.make(), "name", self.attribute)) or self.attribute
+        return str(getattr(target, "name", self.attribute)) or self.attribute
 
     @property
     def option(self) -> str:
@@ -107,17 +127,69 @@ class ControllerSpec:
             ) from None
         return module
 
-    def make(self) -> Controller:
-        """A new controller from ``NAME``: a subclass of :class:`Controller` called with no
-        arguments, or a function returning a :class:`Controller`."""
-        module = self._module()
-        target = getattr(module, self.attribute, None)
+    def _target(self) -> Any:
+        target = getattr(self._module(), self.attribute, None)
         if target is None:
             raise ControllerLoadError(
                 f"error: --controller: {self.path} defines no {self.attribute!r}"
             )
+        return target
+
+    def check_params(self, params: Mapping[str, Any]) -> None:
+        """Refuse ``params`` (``[controller.params]``) that ``NAME``'s signature does not take:
+        an unknown name (unless it takes ``**kwargs``), a required parameter left out, or a
+        value whose type is not the parameter's annotation (``bool``, ``int``, ``float`` —
+        which takes an integer too — or ``str``; other annotations are not checked).
+        Raises :class:`ControllerLoadError` naming the key."""
+        target = self._target()
+        if not callable(target):
+            if params:
+                raise ControllerLoadError(
+                    f"error: controller.params: {self.label} is an instance, not a class or "
+                    "factory, so it takes no parameters"
+                )
+            return
         try:
-            made = target() if callable(target) else target
+            sig = inspect.signature(target, eval_str=True)
+        except (TypeError, ValueError, NameError):  # no signature to check against
+            return
+        taken = {
+            n: p
+            for n, p in sig.parameters.items()
+            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+        }
+        open_ended = any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
+        names = ", ".join(taken) or "none"
+        for key, value in params.items():
+            if key not in taken:
+                if open_ended:
+                    continue
+                raise ControllerLoadError(
+                    f"error: controller.params.{key}: {self.label} takes no parameter {key!r} "
+                    f"(it takes: {names})"
+                )
+            want = taken[key].annotation
+            if not _fits(value, want):
+                raise ControllerLoadError(
+                    f"error: controller.params.{key}: {self.label} takes {key}: "
+                    f"{getattr(want, '__name__', want)} (got {type(value).__name__} {value!r})"
+                )
+        missing = [n for n in _required(target) if n not in params]
+        if missing:
+            raise ControllerLoadError(
+                f"error: controller.params: {self.label} needs {', '.join(missing)} (set "
+                f"controller.params.{missing[0]} in the scenario, or with --set)"
+            )
+
+    def make(self, params: Mapping[str, Any] | None = None) -> Controller:
+        """A new controller from ``NAME``: a subclass of :class:`Controller` or a function
+        returning one, called with the keyword arguments ``params`` (``[controller.params]``;
+        checked first, :meth:`check_params`)."""
+        target = self._target()
+        params = dict(params or {})
+        self.check_params(params)
+        try:
+            made = target(**params) if callable(target) else target
         except SystemExit as exc:
             raise ControllerLoadError(
                 f"error: --controller: {self.label}: calling it called sys.exit({exc.code!r})"
@@ -153,3 +225,63 @@ def identity_label(identity: Mapping[str, Any] | None) -> str:
         f"{identity['controller']} of {identity['file']} "
         f"(source sha256 {identity['source_sha256']})"
     )
+
+
+def _fits(value: Any, annotation: Any) -> bool:
+    """``value`` is of a simple ``annotation`` (bool, int, float, str), or it is not simple."""
+    if annotation is bool:
+        return isinstance(value, bool)
+    if annotation is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if annotation is float:
+        return isinstance(value, int | float) and not isinstance(value, bool)
+    if annotation is str:
+        return isinstance(value, str)
+    return True
+
+
+def _required(target: Any) -> list[str]:
+    """The parameters ``target`` cannot be called without (none for an instance, or a
+    signature that cannot be read)."""
+    if not callable(target):
+        return []
+    try:
+        sig = inspect.signature(target, eval_str=True)
+    except (TypeError, ValueError, NameError):
+        return []
+    return [
+        n
+        for n, p in sig.parameters.items()
+        if p.default is p.empty and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+    ]
+
+
+def check_for(spec: ControllerSpec | None, params: Mapping[str, Any]) -> None:
+    """Refuse ``params`` (a ``[controller.params]``) that ``spec`` would not take, or any for
+    the built-in controller (``spec`` ``None``), which takes none: :class:`ControllerLoadError`."""
+    if spec is not None:
+        spec.check_params(params)
+    elif params:
+        raise ControllerLoadError(
+            f"error: controller.params: {', '.join(sorted(params))}: set, but the built-in "
+            "controller takes no parameters (they are passed to a controller of your own: "
+            "--controller FILE.py:NAME)"
+        )
+
+
+def made_for(spec: ControllerSpec | None, params: Mapping[str, Any]) -> Controller | None:
+    """The controller that flies a scenario whose ``[controller.params]`` is ``params``:
+    ``spec`` made with them, or ``None`` (the built-in one) without a spec (checked first,
+    :func:`check_for`)."""
+    check_for(spec, params)
+    return None if spec is None else spec.make(params)
+
+
+def by_params(params: Sequence[Mapping[str, Any]]) -> list[tuple[dict[str, Any], list[int]]]:
+    """Indices of ``params`` (one ``[controller.params]`` per member of a batch) grouped by
+    equal value, in order of first appearance: one controller is made per group."""
+    groups: dict[str, tuple[dict[str, Any], list[int]]] = {}
+    for i, p in enumerate(params):
+        key = json.dumps(p, sort_keys=True)
+        groups.setdefault(key, (dict(p), []))[1].append(i)
+    return list(groups.values())

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from uavform.config.scenario import Scenario
-from uavform.controllers.loader import ControllerSpec
+from uavform.controllers.loader import ControllerSpec, made_for
 from uavform.engine.loop import simulate
 from uavform.replay.page import write_replay
 
@@ -73,8 +73,7 @@ def _case(
     replay = None
     if controller is not None or not needs_controller:
         scenario = Scenario.model_validate(tomllib.loads(text))
-        made = None if controller is None else controller.make()
-        run = simulate(scenario, controller=made)
+        run = simulate(scenario, controller=made_for(controller, scenario.controller.params))
         replay = write_replay(run, folder / "replay.html", run.metrics()).name
     return {**facts, "replay": replay}
 

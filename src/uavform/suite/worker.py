@@ -26,7 +26,7 @@ from typing import Any
 
 from uavform.config.batch import BatchParams
 from uavform.config.scenario import Scenario, dump_scenario
-from uavform.controllers.loader import ControllerSpec
+from uavform.controllers.loader import ControllerSpec, by_params, made_for
 from uavform.engine.loop import compiled_batch, simulate_batch
 from uavform.results.run import Run
 from uavform.suite.definition import Family
@@ -57,13 +57,17 @@ class SuiteContext:
 def _simulate(
     scenarios: Sequence[Scenario], backend: str, controller: ControllerSpec | None, every: int
 ) -> list[Run]:
-    made = None if controller is None else controller.make()
-    return simulate_batch(
-        scenarios,
-        backend=backend,  # type: ignore[arg-type]
-        controller=made,
-        record_every=every,
-    )
+    runs: list[Run | None] = [None] * len(scenarios)
+    for params, members in by_params([sc.controller.params for sc in scenarios]):
+        flown = simulate_batch(
+            [scenarios[i] for i in members],
+            backend=backend,  # type: ignore[arg-type]
+            controller=made_for(controller, params),
+            record_every=every,
+        )
+        for i, r in zip(members, flown, strict=True):
+            runs[i] = r
+    return [r for r in runs if r is not None]
 
 
 def simulate_assessed(

@@ -29,9 +29,10 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from uavform.config.scenario import Scenario
-from uavform.controllers.loader import ControllerSpec
+from uavform.controllers.loader import ControllerSpec, by_params, made_for
 from uavform.engine.loop import simulate_batch
 from uavform.results.provenance import run_provenance
+from uavform.results.run import Run
 from uavform.sweep.store import Outcome
 
 __all__ = [
@@ -84,19 +85,23 @@ def _simulate(
     controller: ControllerSpec | None,
 ) -> list[Outcome]:
     t0 = time.perf_counter()
-    made = None if controller is None else controller.make()
-    runs = simulate_batch(
-        scenarios,
-        metrics_only=True,
-        backend=backend,  # type: ignore[arg-type]
-        controller=made,
-    )
+    runs: list[Run | None] = [None] * len(scenarios)
+    for params, members in by_params([sc.controller.params for sc in scenarios]):
+        flown = simulate_batch(
+            [scenarios[i] for i in members],
+            metrics_only=True,
+            backend=backend,  # type: ignore[arg-type]
+            controller=made_for(controller, params),
+        )
+        for i, r in zip(members, flown, strict=True):
+            runs[i] = r
     wall = (time.perf_counter() - t0) / len(runs)
     return [
         Outcome(i, "done", r.metrics(), None, wall, r.provenance)
         if r.fault is None  # a run a non-finite number stopped is no result: failed, its cause
         else Outcome(i, "failed", None, r.fault.text(), wall, r.provenance)
         for i, r in zip(run_ids, runs, strict=True)
+        if r is not None
     ]
 
 
