@@ -75,6 +75,7 @@ def _rows(plan: SweepPlan, spec: ControllerSpec, db: Path, engine: Engine) -> di
     assert (result.tally.done, result.tally.failed) == (3, 0)
     rows = read_runs(db)
     assert {r["controller"] for r in rows} == {"damped"}
+    assert {r["controller_source"] for r in rows} == {spec.source_sha256}
     return {r["run_id"]: {k: r[k] for k in METRIC_DESCRIPTIONS} for r in rows}
 
 
@@ -197,5 +198,6 @@ def test_the_report_names_the_controller_and_its_reruns_fly_it(
         Path(words[-1]).name
     ]
     assert metrics["provenance"]["controller"] == "damped"
+    assert metrics["provenance"]["controller_source"] == row["controller_source"] is not None
     for key in ("min_separation", "min_obstacle_clearance", "mean_control_accel", "stalls"):
         assert metrics[key] == row[key], key

@@ -200,6 +200,11 @@ class Controller(ABC):
     #: name.
     name: ClassVar[str] = "controller"
 
+    #: 16 hex digits of the sha256 of the file the controller was loaded from, set by
+    #: :meth:`~uavform.controllers.loader.ControllerSpec.make` (``--controller``); recorded in
+    #: a run's provenance as ``controller_source``. ``None`` for a controller made in Python.
+    source_sha256: str | None = None
+
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
         if "name" not in cls.__dict__ and not any(

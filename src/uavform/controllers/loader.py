@@ -203,6 +203,7 @@ class ControllerSpec:
                 f"error: --controller: {self.label} must be a uavform.Controller subclass or a "
                 f"function returning one (got {type(made).__name__})"
             )
+        made.source_sha256 = self.source_sha256
         return made
 
 

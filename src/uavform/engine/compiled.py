@@ -41,6 +41,7 @@ class CompiledModel:
 
     backend = "numba"
     controller_name = PAPER_CONTROLLER
+    controller_source: str | None = None
     dist: DisturbanceLayer | None = None
 
     def __init__(self, params: BatchParams) -> None:

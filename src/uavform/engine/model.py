@@ -102,6 +102,7 @@ class SampleModel(Protocol):
 
     backend: str
     controller_name: str
+    controller_source: str | None
     dist: DisturbanceLayer | None
 
     def reset(self, scenarios: Sequence[Scenario]) -> None:
@@ -189,6 +190,10 @@ class ReferenceModel:
         self.reducer = UavReducer(params.dt, params.uav_mask)
         self.backend = "numpy"
         self.controller_name = str(getattr(controller, "label", controller.name))
+        core = controller
+        while isinstance(getattr(core, "inner", None), Controller):  # a filter's wrapped one
+            core = core.inner  # type: ignore[attr-defined]
+        self.controller_source = core.source_sha256
 
     def reset(self, scenarios: Sequence[Scenario]) -> None:
         """Reset the controller, the vehicle and the disturbances (their random streams

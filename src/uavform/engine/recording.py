@@ -75,6 +75,7 @@ class Recording:
     diagnostics: dict[str, NDArray[Any]] = field(default_factory=dict)
     backend: str = "numpy"
     controller: str = PAPER_CONTROLLER
+    controller_source: str | None = None
     progress: Array | None = None
     attitude: Array | None = None
     thrust: Array | None = None
@@ -122,7 +123,7 @@ class Recording:
 def runs_from_recording(rec: Recording, scenarios: Sequence[Scenario]) -> list[Run]:
     """Split a batch recording into one :class:`Run` per scenario (contiguous copies), each
     with its provenance (see :func:`uavform.results.provenance.run_provenance`)."""
-    provenance = run_provenance(rec.backend, rec.controller)
+    provenance = run_provenance(rec.backend, rec.controller, rec.controller_source)
     out = []
     for b, sc in enumerate(scenarios):
         n, fault = sc.formation.count, rec.faults.get(b)

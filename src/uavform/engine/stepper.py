@@ -77,6 +77,7 @@ class Stepper:
         self.recording.disturbance = model.dist
         self.recording.backend = model.backend
         self.recording.controller = model.controller_name
+        self.recording.controller_source = model.controller_source
         self.k = 0
         self.p, self.v, self.p_l = initial_state(self.params)
         self._pending = None

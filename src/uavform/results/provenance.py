@@ -20,7 +20,13 @@ __all__ = ["PAPER_CONTROLLER", "PROVENANCE_KEYS", "run_provenance", "source_revi
 PAPER_CONTROLLER = "paper"
 
 #: The keys of :func:`run_provenance`, in order.
-PROVENANCE_KEYS = ("uavform_version", "source_revision", "backend", "controller")
+PROVENANCE_KEYS = (
+    "uavform_version",
+    "source_revision",
+    "backend",
+    "controller",
+    "controller_source",
+)
 
 #: Seconds a git call may take before the revision is given up as unknown.
 _GIT_TIMEOUT = 5.0
@@ -58,10 +64,14 @@ def source_revision() -> str | None:
     return head.strip() + ("-dirty" if status is None or status.strip() else "")
 
 
-def run_provenance(backend: str | None, controller: str | None) -> dict[str, Any]:
+def run_provenance(
+    backend: str | None, controller: str | None, controller_source: str | None = None
+) -> dict[str, Any]:
     """The provenance of a run: ``uavform_version``, ``source_revision`` (or ``None``),
     ``backend`` that actually computed it (``"numpy"`` or ``"numba"``; ``None`` if it never
-    ran) and ``controller`` name."""
+    ran), ``controller`` name and ``controller_source``: 16 hex digits of the sha256 of the
+    file a controller of the user's was loaded from (``--controller``; ``None`` for the
+    built-in one or a controller made in Python)."""
     from uavform import __version__
 
     return {
@@ -69,4 +79,5 @@ def run_provenance(backend: str | None, controller: str | None) -> dict[str, Any
         "source_revision": source_revision(),
         "backend": backend,
         "controller": controller,
+        "controller_source": controller_source,
     }
