@@ -20,7 +20,7 @@ from rich.table import Table
 
 from uavform.cli.compare import compare
 from uavform.cli.first_run import pick_backend
-from uavform.cli.options import controller_option, parse_controllers
+from uavform.cli.options import controller_option, parse_controllers, plugin_option
 from uavform.cli.suite import suite, suite_report
 from uavform.cli.sweep import sweep, sweep_report
 from uavform.config.memory import RunTooLargeError
@@ -33,7 +33,7 @@ from uavform.config.scenario import (
     parse_override,
 )
 from uavform.controllers.contract import CommandError
-from uavform.controllers.loader import ControllerLoadError, made_for
+from uavform.controllers.loader import ControllerLoadError, VehicleSpec, WorldSpec, made_for
 from uavform.engine.loop import simulate
 from uavform.figures.workers import FigureWorkers
 from uavform.output.folder import (
@@ -184,6 +184,8 @@ def app() -> None:
     "chosen (only it implements them).",
 )
 @controller_option()
+@plugin_option("vehicle")
+@plugin_option("world")
 def run(
     scenario: str,
     out: Path | None,
@@ -194,18 +196,23 @@ def run(
     metrics_only: bool,
     backend: str,
     controller: str | None,
+    vehicle: str | None,
+    world: str | None,
 ) -> None:
     """Simulate SCENARIO (a built-in name or a TOML path; default: paper) and write its run
     folder: scenario.toml, trajectory.parquet, metrics.json, report.md, figures/, replay.html."""
     sc = _load(scenario, sets)
     spec = None if controller is None else parse_controllers([controller])[0]
+    vehicle_spec = None if vehicle is None else VehicleSpec.parse(vehicle)
+    world_spec = None if world is None else WorldSpec.parse(world)
     folder = out if out is not None else Path("runs") / sc.name
     try:
         check_output_folder(folder)
     except RunFolderError as exc:
         raise _InputError([f"error: --out: {exc}"]) from None
     figures = not (no_figures or metrics_only)
-    engine = pick_backend(sc, backend, custom=spec is not None)
+    custom = spec is not None or vehicle_spec is not None or world_spec is not None
+    engine = pick_backend(sc, backend, custom=custom)
     # the figure workers load matplotlib while this process simulates
     with FigureWorkers(None if figures else 1) as workers:
         with _progress(f"simulating {sc.name}") as bar:
@@ -214,6 +221,8 @@ def run(
                     sc,
                     progress=bar,
                     controller=made_for(spec, sc.controller.params),
+                    vehicle=None if vehicle_spec is None else vehicle_spec.make(),
+                    world=None if world_spec is None else world_spec.make(),
                     record_every=record_every,
                     metrics_only=metrics_only,
                     backend=engine,  # type: ignore[arg-type]

@@ -19,7 +19,7 @@ from uavform.controllers.loader import ControllerLoadError, ControllerSpec, by_p
 if TYPE_CHECKING:
     from uavform.config.scenario import Scenario
 
-__all__ = ["check_params", "controller_option", "parse_controllers"]
+__all__ = ["check_params", "controller_option", "parse_controllers", "plugin_option"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -39,6 +39,22 @@ def controller_option(*, multiple: bool = False, extra: str = "") -> Callable[[F
         metavar="FILE.py:NAME",
         default=None,
         help=CONTROLLER_HELP + extra,
+    )
+
+
+PLUGIN_HELP = {
+    "vehicle": "Fly your own vehicle: NAME is a uavform.Vehicle subclass (or a function "
+    "returning one) defined in FILE.py; the runs fly on the numpy path. See docs/extending.md.",
+    "world": "Fly in your own world: NAME is a uavform.World subclass (or a function returning "
+    "one) defined in FILE.py; it replaces the scenario's obstacles, and the runs fly on the "
+    "numpy path. See docs/extending.md.",
+}
+
+
+def plugin_option(kind: str) -> Callable[[F], F]:
+    """``--vehicle FILE.py:NAME`` or ``--world FILE.py:NAME``."""
+    return click.option(
+        f"--{kind}", kind, metavar="FILE.py:NAME", default=None, help=PLUGIN_HELP[kind]
     )
 
 

@@ -1,11 +1,13 @@
-"""Loading a user's controller named on the command line as ``FILE.py:NAME``.
+"""Loading a user's plug-in — a controller, a vehicle or a world — named on the command line
+as ``FILE.py:NAME`` (``--controller``, ``--vehicle``, ``--world``).
 
-Contract: :meth:`ControllerSpec.parse` reads ``FILE.py:NAME`` and the file's source once,
-at the boundary (an unreadable file, a missing name, a name that is no controller: a
-:class:`ControllerLoadError` naming the option and the rule). :meth:`ControllerSpec.make`
-executes that source in a fresh module and returns a new controller: ``NAME`` is a
-:class:`~uavform.Controller` subclass (called with no arguments) or a function returning a
-controller. The spec holds the source text, not just the path, so it pickles to a sweep's
+Contract: :meth:`PluginSpec.parse` (of :class:`ControllerSpec`, :class:`VehicleSpec`,
+:class:`WorldSpec`) reads ``FILE.py:NAME`` and the file's source once, at the boundary (an
+unreadable file, a missing name, a name that is no plug-in of its kind: a
+:class:`ControllerLoadError` naming the option and the rule). :meth:`PluginSpec.make` executes
+that source in a fresh module and returns a new plug-in: ``NAME`` is a subclass of the kind's
+base class (called with its parameters, ``[controller.params]`` for a controller) or a function
+returning one. The spec holds the source text, not just the path, so it pickles to a sweep's
 worker processes and Dask workers, which need no copy of the file. Code is loaded only when a
 user names it — on the command line or in Python — never from a scenario or sweep file.
 """
@@ -20,14 +22,19 @@ import types
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar, Self
 
 from uavform.controllers.contract import Controller
+from uavform.vehicles.contract import Vehicle
+from uavform.world.contract import World
 
 __all__ = [
     "BUILT_IN",
     "ControllerLoadError",
     "ControllerSpec",
+    "PluginSpec",
+    "VehicleSpec",
+    "WorldSpec",
     "by_params",
     "check_for",
     "identity_label",
@@ -40,37 +47,43 @@ BUILT_IN: dict[str, str | None] = {"controller": "paper", "file": None, "source_
 
 
 class ControllerLoadError(ValueError):
-    """``--controller`` names no usable controller; the message says why."""
+    """``--controller`` (or ``--vehicle``, ``--world``) names no usable plug-in; the message
+    says why."""
 
 
 @dataclass(frozen=True)
-class ControllerSpec:
-    """A user's controller: ``path`` (the file, for messages), ``attribute`` (``NAME``) and
-    ``source`` (the file's text)."""
+class PluginSpec:
+    """A user's plug-in named ``FILE.py:NAME``: ``path`` (the file, for messages),
+    ``attribute`` (``NAME``) and ``source`` (the file's text). :attr:`kind` (its option,
+    ``--KIND``, and the scenario section of its parameters) and :attr:`base` (the class
+    :meth:`make` must return an instance of) are those of each subclass."""
 
     path: str
     attribute: str
     source: str
 
+    kind: ClassVar[str] = "plug-in"
+    base: ClassVar[type] = object
+
     @classmethod
-    def parse(cls, text: str) -> ControllerSpec:
+    def parse(cls, text: str) -> Self:
         """``FILE.py:NAME`` → a spec whose :meth:`make` works (checked once here)."""
         file, sep, name = text.rpartition(":")
         if not sep or not file or not name:
             raise ControllerLoadError(
-                f"error: --controller: {text!r}: expected FILE.py:NAME (a Python file and the "
-                "name of a Controller class or factory in it)"
+                f"error: --{cls.kind}: {text!r}: expected FILE.py:NAME (a Python file and the "
+                f"name of a {cls.base.__name__} class or factory in it)"
             )
         path = Path(file)
         try:
             source = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise ControllerLoadError(
-                f"error: --controller: {file}: cannot read: {exc.strerror or exc}"
+                f"error: --{cls.kind}: {file}: cannot read: {exc.strerror or exc}"
             ) from None
         except UnicodeDecodeError as exc:
             raise ControllerLoadError(
-                f"error: --controller: {file}: is not UTF-8 text (byte {exc.start}): a Python "
+                f"error: --{cls.kind}: {file}: is not UTF-8 text (byte {exc.start}): a Python "
                 "file is expected"
             ) from None
         spec = cls(str(path), name, source)
@@ -117,13 +130,13 @@ class ControllerSpec:
         except SystemExit as exc:  # the file's exit is not this program's
             del sys.modules[key]
             raise ControllerLoadError(
-                f"error: --controller: {self.path}: called sys.exit({exc.code!r}) while "
-                "loading (a controller file must only define things)"
+                f"error: --{self.kind}: {self.path}: called sys.exit({exc.code!r}) while "
+                f"loading (a {self.kind} file must only define things)"
             ) from None
         except Exception as exc:
             del sys.modules[key]
             raise ControllerLoadError(
-                f"error: --controller: {self.path}: {type(exc).__name__}: {exc}"
+                f"error: --{self.kind}: {self.path}: {type(exc).__name__}: {exc}"
             ) from None
         return module
 
@@ -131,12 +144,12 @@ class ControllerSpec:
         target = getattr(self._module(), self.attribute, None)
         if target is None:
             raise ControllerLoadError(
-                f"error: --controller: {self.path} defines no {self.attribute!r}"
+                f"error: --{self.kind}: {self.path} defines no {self.attribute!r}"
             )
         return target
 
     def check_params(self, params: Mapping[str, Any]) -> None:
-        """Refuse ``params`` (``[controller.params]``) that ``NAME``'s signature does not take:
+        """Refuse ``params`` (``[KIND.params]``) that ``NAME``'s signature does not take:
         an unknown name (unless it takes ``**kwargs``), a required parameter left out, or a
         value whose type is not the parameter's annotation (``bool``, ``int``, ``float`` —
         which takes an integer too — or ``str``; other annotations are not checked).
@@ -145,7 +158,7 @@ class ControllerSpec:
         if not callable(target):
             if params:
                 raise ControllerLoadError(
-                    f"error: controller.params: {self.label} is an instance, not a class or "
+                    f"error: {self.kind}.params: {self.label} is an instance, not a class or "
                     "factory, so it takes no parameters"
                 )
             return
@@ -165,26 +178,32 @@ class ControllerSpec:
                 if open_ended:
                     continue
                 raise ControllerLoadError(
-                    f"error: controller.params.{key}: {self.label} takes no parameter {key!r} "
+                    f"error: {self.kind}.params.{key}: {self.label} takes no parameter {key!r} "
                     f"(it takes: {names})"
                 )
             want = taken[key].annotation
             if not _fits(value, want):
                 raise ControllerLoadError(
-                    f"error: controller.params.{key}: {self.label} takes {key}: "
+                    f"error: {self.kind}.params.{key}: {self.label} takes {key}: "
                     f"{getattr(want, '__name__', want)} (got {type(value).__name__} {value!r})"
                 )
         missing = [n for n in _required(target) if n not in params]
         if missing:
+            how = (
+                f"set {self.kind}.params.{missing[0]} in the scenario, or with --set"
+                if self.kind == "controller"
+                else "name a function of the file that makes it with them instead"
+            )
             raise ControllerLoadError(
-                f"error: controller.params: {self.label} needs {', '.join(missing)} (set "
-                f"controller.params.{missing[0]} in the scenario, or with --set)"
+                f"error: --{self.kind}: {self.label} needs {', '.join(missing)} ({how})"
+                if self.kind != "controller"
+                else f"error: {self.kind}.params: {self.label} needs {', '.join(missing)} ({how})"
             )
 
-    def make(self, params: Mapping[str, Any] | None = None) -> Controller:
-        """A new controller from ``NAME``: a subclass of :class:`Controller` or a function
-        returning one, called with the keyword arguments ``params`` (``[controller.params]``;
-        checked first, :meth:`check_params`)."""
+    def make(self, params: Mapping[str, Any] | None = None) -> Any:
+        """A new plug-in from ``NAME``: a subclass of :attr:`base` or a function returning
+        one, called with the keyword arguments ``params`` (``[KIND.params]``; checked first,
+        :meth:`check_params`)."""
         target = self._target()
         params = dict(params or {})
         self.check_params(params)
@@ -192,18 +211,58 @@ class ControllerSpec:
             made = target(**params) if callable(target) else target
         except SystemExit as exc:
             raise ControllerLoadError(
-                f"error: --controller: {self.label}: calling it called sys.exit({exc.code!r})"
+                f"error: --{self.kind}: {self.label}: calling it called sys.exit({exc.code!r})"
             ) from None
         except Exception as exc:
             raise ControllerLoadError(
-                f"error: --controller: {self.label}: calling it raised {type(exc).__name__}: {exc}"
+                f"error: --{self.kind}: {self.label}: calling it raised {type(exc).__name__}: {exc}"
             ) from None
-        if not isinstance(made, Controller):
+        if not isinstance(made, self.base):
             raise ControllerLoadError(
-                f"error: --controller: {self.label} must be a uavform.Controller subclass or a "
-                f"function returning one (got {type(made).__name__})"
+                f"error: --{self.kind}: {self.label} must be a uavform.{self.base.__name__} "
+                f"subclass or a function returning one (got {type(made).__name__})"
             )
+        return made
+
+
+@dataclass(frozen=True)
+class ControllerSpec(PluginSpec):
+    """A user's controller, ``--controller FILE.py:NAME``."""
+
+    kind: ClassVar[str] = "controller"
+    base: ClassVar[type] = Controller
+
+    def make(self, params: Mapping[str, Any] | None = None) -> Controller:
+        """A new controller (see :meth:`PluginSpec.make`), which records the sha256 of its
+        file (:attr:`~uavform.Controller.source_sha256`)."""
+        made: Controller = super().make(params)
         made.source_sha256 = self.source_sha256
+        return made
+
+
+@dataclass(frozen=True)
+class VehicleSpec(PluginSpec):
+    """A user's vehicle, ``--vehicle FILE.py:NAME``."""
+
+    kind: ClassVar[str] = "vehicle"
+    base: ClassVar[type] = Vehicle
+
+    def make(self, params: Mapping[str, Any] | None = None) -> Vehicle:
+        """A new vehicle (see :meth:`PluginSpec.make`)."""
+        made: Vehicle = super().make(params)
+        return made
+
+
+@dataclass(frozen=True)
+class WorldSpec(PluginSpec):
+    """A user's world, ``--world FILE.py:NAME``."""
+
+    kind: ClassVar[str] = "world"
+    base: ClassVar[type] = World
+
+    def make(self, params: Mapping[str, Any] | None = None) -> World:
+        """A new world (see :meth:`PluginSpec.make`)."""
+        made: World = super().make(params)
         return made
 
 
