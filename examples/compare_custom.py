@@ -6,8 +6,9 @@ controller (``uavform.simulate(sc)``), ``ConsensusController()`` and
 ``ConsensusController(switching=False)``, and prints a Markdown table of measures from each
 run's metrics (SI units). docs/extending.md shows its output.
 
-    PYTHONPATH=src python examples/compare_custom.py            # ~1 minute on one core
+    PYTHONPATH=src python examples/compare_custom.py            # 21 s (docs/extending.md)
     PYTHONPATH=src python examples/compare_custom.py --scenarios paper,head-on
+    PYTHONPATH=src python examples/compare_custom.py --duration 2   # a quick look: 2 s each
 """
 
 from __future__ import annotations
@@ -87,6 +88,9 @@ def main(argv: list[str] | None = None) -> int:
     """Print the table for ``--scenarios`` (default: all of :data:`SCENARIOS`)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenarios", default=",".join(SCENARIOS))
+    parser.add_argument(
+        "--duration", type=float, default=None, help="s of flight per scenario (default: its own)"
+    )
     args = parser.parse_args(argv)
     example = load_example()
     controllers: dict[str, Callable[[], uavform.Controller | None]] = {
@@ -97,6 +101,8 @@ def main(argv: list[str] | None = None) -> int:
     print(HEADER)
     for name in args.scenarios.split(","):
         scenario = uavform.load_scenario(name)
+        if args.duration is not None:
+            scenario = scenario.with_overrides({"simulation.duration": args.duration})
         for label, make in controllers.items():
             run = uavform.simulate(scenario, controller=make())
             print(row(scenario.name, label, run), flush=True)

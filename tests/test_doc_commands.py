@@ -113,11 +113,14 @@ def plan(command: str) -> list[str] | None:
 
 
 def _folder(page: Path, base: Path) -> Path:
-    """A fresh working folder for ``page`` with a copy of ``examples/`` and a short paper run
-    in ``runs/paper`` (what the animate and replay commands read)."""
+    """A fresh working folder for ``page`` with a copy of ``examples/`` and, for a page whose
+    commands read ``runs/paper`` (animate, replay), a short paper run there (so that each of
+    its commands also runs alone)."""
     here = base / page.stem
     here.mkdir()
     shutil.copytree(ROOT / "examples", here / "examples")
+    if not any("runs/paper" in c for c in page_commands(page)):
+        return here
     cwd = Path.cwd()
     os.chdir(here)
     try:
