@@ -89,3 +89,28 @@ def test_a_bad_plug_in_is_refused_before_the_run(
     assert main(["run", "paper", option, value, "--out", "x"]) == 2
     assert capsys.readouterr().err.strip().splitlines()[-1].startswith(line)
     assert not Path("x").exists()
+
+
+def test_compare_flies_every_variant_with_the_users_vehicle_and_world(
+    files: dict[str, dict[str, object]], capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = ["compare", "paper", "--variants", "paper,escape", "--vehicle",
+            "vehicle.py:SaturatedPointMass", "--world", "world.py:TwoPillars",
+            "--set", "simulation.duration=3", "--no-figures"]  # fmt: skip
+    assert main([*args, "--out", "cmp"]) == 0
+    table = json.loads(Path("cmp/comparison.json").read_text(encoding="utf-8"))
+    got = {v["name"]: v["metrics"] for v in table["variants"]}
+    sc = uavform.load_scenario("paper").with_overrides({"simulation.duration": 3.0})
+    vehicle = files["vehicle"]["SaturatedPointMass"]()  # type: ignore[operator]
+    world = files["world"]["TwoPillars"]()  # type: ignore[operator]
+    alone = uavform.simulate(sc, vehicle=vehicle, world=world, backend="numpy").metrics()
+    assert got["paper"]["min_obstacle_clearance"] == alone["min_obstacle_clearance"]
+    assert got["paper"]["mean_control_accel"] == alone["mean_control_accel"]
+    capsys.readouterr()
+    # the CBF filter reads the scenario's spheres: refused when named, left out of the default
+    assert main([*args[:3], "cbf", *args[4:], "--out", "cbf"]) == 2
+    assert "cbf cannot run on paper: its filter reads the scenario's spheres" in (
+        capsys.readouterr().err
+    )
+    assert main([*args, "--sweep", "none.toml", "--out", "sw"]) == 2
+    assert "error: --vehicle: flies the one scenario; with --sweep" in capsys.readouterr().err

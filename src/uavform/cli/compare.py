@@ -18,7 +18,7 @@ import click
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from uavform.cli.options import check_params, controller_option, parse_controllers
+from uavform.cli.options import check_params, controller_option, parse_controllers, plugin_option
 from uavform.compare.folder import check_compare_folder, write_compare_folder
 from uavform.compare.variants import (
     VARIANTS,
@@ -27,10 +27,12 @@ from uavform.compare.variants import (
     compare_scenario,
     comparison_data,
     parse_variants,
+    resolve_variant,
     user_variant,
     variant_problem,
 )
 from uavform.config.scenario import Scenario, ScenarioError, load_scenario, parse_override
+from uavform.controllers.loader import VehicleSpec, WorldSpec
 from uavform.output.folder import output_path_problem
 from uavform.sweep.engines import Engine, InlineEngine, LocalEngine
 from uavform.sweep.runner import Tally
@@ -106,6 +108,8 @@ def _engine(kind: str, workers: int) -> Engine:
 @click.option("--batch-size", type=click.IntRange(min=1), default=8, show_default=True,
               help="With --sweep: runs simulated together by one worker call.")  # fmt: skip
 @controller_option(multiple=True, extra=" Each one is one more column beside the variants.")
+@plugin_option("vehicle")
+@plugin_option("world")
 def compare(
     scenario: str,
     variants_text: str | None,
@@ -118,6 +122,8 @@ def compare(
     workers: int | None,
     batch_size: int,
     controllers: tuple[str, ...],
+    vehicle: str | None,
+    world: str | None,
 ) -> None:
     """Run controller variants side by side on SCENARIO (default: paper) — and, with
     --sweep, over a sweep's scenarios — and write comparison.json, comparison.md and overlay
@@ -127,10 +133,17 @@ def compare(
     for spec in specs:
         taken = [n if isinstance(n, str) else n.name for n in names]
         names.append(user_variant(spec, taken))
+    vehicle_spec = None if vehicle is None else VehicleSpec.parse(vehicle)
+    world_spec = None if world is None else WorldSpec.parse(world)
+    if sweep_file is not None and (vehicle_spec or world_spec):
+        which = "--vehicle" if vehicle_spec else "--world"
+        raise ScenarioError([f"error: {which}: flies the one scenario; with --sweep, a sweep's "
+                             "runs fly their own vehicle and obstacles (leave out one or the "
+                             "other)"])  # fmt: skip
     sc = load_scenario(scenario, dict(parse_override(s) for s in sets))
     if sc.controller.params and not specs:
         check_params([None], [sc])  # the parameters of a controller of one's own, and none
-    names = _applicable(sc, names, explicit=variants_text is not None)
+    names = _applicable(sc, names, explicit=variants_text is not None, world=world_spec)
     if runs is not None and sweep_file is None:
         raise ScenarioError(["error: --runs: needs --sweep"])
     check_params(specs, [sc])
@@ -146,7 +159,7 @@ def compare(
     except CompareFolderError as exc:
         raise ScenarioError([f"error: --out: {exc}"]) from None
     with _bar() as bar:
-        results = compare_scenario(sc, names, bar)
+        results = compare_scenario(sc, names, bar, vehicle=vehicle_spec, world=world_spec)
     sweep_summary = None
     if plan is not None:
         from uavform.compare.sweep import run_variant_sweeps
@@ -181,12 +194,22 @@ def compare(
     click.echo(f"wrote {folder}/ (table: {folder / 'comparison.md'})")
 
 
-def _applicable(sc: Scenario, names: list[str | Variant], explicit: bool) -> list[str | Variant]:
-    """The variants that can run on ``sc``: one named with --variants that cannot is an
-    error; of the default list, those that cannot are left out with a note."""
+def _applicable(
+    sc: Scenario, names: list[str | Variant], explicit: bool, world: WorldSpec | None = None
+) -> list[str | Variant]:
+    """The variants that can run on ``sc`` (in ``world``, when given): one named with
+    --variants that cannot is an error; of the default list, those that cannot are left out
+    with a note."""
     kept: list[str | Variant] = []
     for entry in names:
         problem = variant_problem(sc, entry)
+        variant = resolve_variant(entry)
+        if (
+            problem is None
+            and world is not None
+            and "controller.safety_filter" in variant.overrides
+        ):
+            problem = "its filter reads the scenario's spheres, not a world of your own (--world)"
         name = entry if isinstance(entry, str) else entry.name
         if problem is None:
             kept.append(entry)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from uavform.config.scenario import Scenario, ScenarioError
-from uavform.controllers.loader import ControllerSpec, made_for
+from uavform.controllers.loader import ControllerSpec, VehicleSpec, WorldSpec, made_for
 from uavform.engine.loop import simulate
 from uavform.results.run import Run
 
@@ -199,9 +199,13 @@ def compare_scenario(
     scenario: Scenario,
     names: Sequence[str | Variant],
     progress: Callable[[str, int, int], None] | None = None,
+    *,
+    vehicle: VehicleSpec | None = None,
+    world: WorldSpec | None = None,
 ) -> list[VariantResult]:
     """Simulate every variant in ``names`` (names of :data:`VARIANTS`, or variants such as
-    :func:`user_variant`) on ``scenario`` (numpy path, every sample recorded).
+    :func:`user_variant`) on ``scenario`` (numpy path, every sample recorded), each with a
+    new ``vehicle`` and ``world`` of the user's when given (``None``: the scenario's).
 
     ``progress(variant, done, total)`` is called as samples are computed.
     """
@@ -218,7 +222,14 @@ def compare_scenario(
 
         t0 = time.perf_counter()
         made = made_for(variant.controller, sc.controller.params)
-        run = simulate(sc, progress=bar, backend="numpy", controller=made)
+        run = simulate(
+            sc,
+            progress=bar,
+            backend="numpy",
+            controller=made,
+            vehicle=None if vehicle is None else vehicle.make(),
+            world=None if world is None else world.make(),
+        )
         wall = time.perf_counter() - t0
         out.append(VariantResult(name, run, run.metrics(), wall, variant))
     return out
