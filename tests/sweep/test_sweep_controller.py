@@ -69,6 +69,13 @@ def setup(tmp_path_factory: pytest.TempPathFactory) -> tuple[SweepPlan, Controll
     return load_sweep(folder / "study.toml"), spec
 
 
+def _files_in(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``folder`` as the working folder, with ``study.toml`` and ``damped.py`` in it."""
+    monkeypatch.chdir(folder)
+    Path("study.toml").write_text(textwrap.dedent(STUDY), encoding="utf-8")
+    Path("damped.py").write_text(CONTROLLER, encoding="utf-8")
+
+
 def _rows(plan: SweepPlan, spec: ControllerSpec, db: Path, engine: Engine) -> dict[str, Any]:
     with engine, open_store(plan, db, controller=spec) as store:
         result = run_sweep(plan, store, engine, batch_size=2, backend="numpy", controller=spec)
@@ -96,9 +103,7 @@ def test_every_engine_flies_the_users_controller_alike(setup: Any) -> None:
 def test_the_sweep_command_gives_the_controller_its_own_database(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.chdir(tmp_path)
-    Path("study.toml").write_text(textwrap.dedent(STUDY), encoding="utf-8")
-    Path("damped.py").write_text(CONTROLLER, encoding="utf-8")
+    _files_in(tmp_path, monkeypatch)
     args = ["sweep", "study.toml", "--engine", "inline", "--controller", "damped.py:Damped"]
     assert main(args) == 0
     assert Path("study.Damped.sqlite").is_file() and not Path("study.sqlite").exists()
@@ -113,9 +118,7 @@ def _error_line(capsys: pytest.CaptureFixture[str]) -> str:
 def test_a_database_holds_one_controllers_runs(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    monkeypatch.chdir(tmp_path)
-    Path("study.toml").write_text(textwrap.dedent(STUDY), encoding="utf-8")
-    Path("damped.py").write_text(CONTROLLER, encoding="utf-8")
+    _files_in(tmp_path, monkeypatch)
     base = ["sweep", "study.toml", "--engine", "inline", "--db", "x.sqlite"]
     mine = [*base, "--controller", "damped.py:Damped"]
     assert main(mine) == 0
@@ -154,9 +157,7 @@ def test_a_database_holds_one_controllers_runs(
 def test_a_database_made_before_identities_were_kept(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    monkeypatch.chdir(tmp_path)
-    Path("study.toml").write_text(textwrap.dedent(STUDY), encoding="utf-8")
-    Path("damped.py").write_text(CONTROLLER, encoding="utf-8")
+    _files_in(tmp_path, monkeypatch)
     base = ["sweep", "study.toml", "--engine", "inline", "--backend", "numpy", "--runs", "2"]
     assert main([*base, "--db", "old.sqlite"]) == 0
     assert main([*base, "--db", "theirs.sqlite", "--controller", "damped.py:Damped"]) == 0
@@ -177,9 +178,7 @@ def test_a_database_made_before_identities_were_kept(
 def test_the_report_names_the_controller_and_its_reruns_fly_it(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    monkeypatch.chdir(tmp_path)
-    Path("study.toml").write_text(textwrap.dedent(STUDY), encoding="utf-8")
-    Path("damped.py").write_text(CONTROLLER, encoding="utf-8")
+    _files_in(tmp_path, monkeypatch)
     sweep_args = ["sweep", "study.toml", "--engine", "inline", "--controller", "damped.py:Damped"]
     assert main(sweep_args) == 0
     assert main(["sweep-report", "study.Damped.sqlite", "--worst", "1", "--no-export"]) == 0

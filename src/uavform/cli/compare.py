@@ -18,7 +18,13 @@ import click
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from uavform.cli.options import check_params, controller_option, parse_controllers, plugin_option
+from uavform.cli.options import (
+    check_params,
+    controller_option,
+    parse_controllers,
+    parse_plugins,
+    plugin_option,
+)
 from uavform.compare.folder import check_compare_folder, write_compare_folder
 from uavform.compare.variants import (
     VARIANTS,
@@ -32,7 +38,7 @@ from uavform.compare.variants import (
     variant_problem,
 )
 from uavform.config.scenario import Scenario, ScenarioError, load_scenario, parse_override
-from uavform.controllers.loader import VehicleSpec, WorldSpec
+from uavform.controllers.loader import WorldSpec
 from uavform.output.folder import output_path_problem
 from uavform.sweep.engines import Engine, InlineEngine, LocalEngine
 from uavform.sweep.runner import Tally
@@ -133,20 +139,16 @@ def compare(
     for spec in specs:
         taken = [n if isinstance(n, str) else n.name for n in names]
         names.append(user_variant(spec, taken))
-    vehicle_spec = None if vehicle is None else VehicleSpec.parse(vehicle)
-    world_spec = None if world is None else WorldSpec.parse(world)
-    if sweep_file is not None and (vehicle_spec or world_spec):
-        which = "--vehicle" if vehicle_spec else "--world"
-        raise ScenarioError([f"error: {which}: flies the one scenario; with --sweep, a sweep's "
-                             "runs fly their own vehicle and obstacles (leave out one or the "
-                             "other)"])  # fmt: skip
+    vehicle_spec, world_spec = parse_plugins(vehicle, world)
+    if sweep_file is not None and (vehicle or world):
+        raise ScenarioError([f"error: --{'vehicle' if vehicle else 'world'}: flies the one "
+                             "scenario; with --sweep, a sweep's runs fly their own vehicle and "
+                             "obstacles (leave out one or the other)"])  # fmt: skip
     sc = load_scenario(scenario, dict(parse_override(s) for s in sets))
-    if sc.controller.params and not specs:
-        check_params([None], [sc])  # the parameters of a controller of one's own, and none
     names = _applicable(sc, names, explicit=variants_text is not None, world=world_spec)
     if runs is not None and sweep_file is None:
         raise ScenarioError(["error: --runs: needs --sweep"])
-    check_params(specs, [sc])
+    check_params(specs or [None], [sc])  # without a controller of one's own: none taken
     plan = None if sweep_file is None else _sweep_plan(sweep_file, sc, names, runs)
     if plan is not None:
         check_params(specs, (r.scenario for r in plan.runs), str(sweep_file))

@@ -20,7 +20,7 @@ from rich.table import Table
 
 from uavform.cli.compare import compare
 from uavform.cli.first_run import pick_backend
-from uavform.cli.options import controller_option, parse_controllers, plugin_option
+from uavform.cli.options import controller_option, parse_controllers, parse_plugins, plugin_option
 from uavform.cli.suite import suite, suite_report
 from uavform.cli.sweep import sweep, sweep_report
 from uavform.config.memory import RunTooLargeError
@@ -33,7 +33,7 @@ from uavform.config.scenario import (
     parse_override,
 )
 from uavform.controllers.contract import CommandError
-from uavform.controllers.loader import ControllerLoadError, VehicleSpec, WorldSpec, made_for
+from uavform.controllers.loader import ControllerLoadError, made_for
 from uavform.engine.loop import simulate
 from uavform.figures.workers import FigureWorkers
 from uavform.output.folder import (
@@ -203,8 +203,7 @@ def run(
     folder: scenario.toml, trajectory.parquet, metrics.json, report.md, figures/, replay.html."""
     sc = _load(scenario, sets)
     spec = None if controller is None else parse_controllers([controller])[0]
-    vehicle_spec = None if vehicle is None else VehicleSpec.parse(vehicle)
-    world_spec = None if world is None else WorldSpec.parse(world)
+    vehicle_spec, world_spec = parse_plugins(vehicle, world)
     folder = out if out is not None else Path("runs") / sc.name
     try:
         check_output_folder(folder)
@@ -253,7 +252,11 @@ def run(
                 f"wrote what flew to {folder}/ (report: {report})",
             ]
         )
-    metrics = result.metrics()
+    _print_summary(result.metrics(), sc, folder)
+
+
+def _print_summary(metrics: dict[str, Any], sc: Scenario, folder: Path) -> None:
+    """The run's summary table, its verdict and where its folder is."""
     table = Table(title=f"{sc.name}: {sc.steps + 1} samples × {sc.formation.count} UAVs")
     table.add_column("measure")
     table.add_column("value", justify="right")

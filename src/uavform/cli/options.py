@@ -14,12 +14,25 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
-from uavform.controllers.loader import ControllerLoadError, ControllerSpec, by_params, check_for
+from uavform.controllers.loader import (
+    ControllerLoadError,
+    ControllerSpec,
+    VehicleSpec,
+    WorldSpec,
+    by_params,
+    check_for,
+)
 
 if TYPE_CHECKING:
     from uavform.config.scenario import Scenario
 
-__all__ = ["check_params", "controller_option", "parse_controllers", "plugin_option"]
+__all__ = [
+    "check_params",
+    "controller_option",
+    "parse_controllers",
+    "parse_plugins",
+    "plugin_option",
+]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -55,6 +68,17 @@ def plugin_option(kind: str) -> Callable[[F], F]:
     """``--vehicle FILE.py:NAME`` or ``--world FILE.py:NAME``."""
     return click.option(
         f"--{kind}", kind, metavar="FILE.py:NAME", default=None, help=PLUGIN_HELP[kind]
+    )
+
+
+def parse_plugins(
+    vehicle: str | None, world: str | None
+) -> tuple[VehicleSpec | None, WorldSpec | None]:
+    """The ``--vehicle`` and ``--world`` values (``FILE.py:NAME`` or ``None``), read and
+    checked."""
+    return (
+        None if vehicle is None else VehicleSpec.parse(vehicle),
+        None if world is None else WorldSpec.parse(world),
     )
 
 

@@ -22,7 +22,7 @@ import types
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar, Self
+from typing import Any, ClassVar, Generic, Self, TypeVar, cast
 
 from uavform.controllers.contract import Controller
 from uavform.vehicles.contract import Vehicle
@@ -42,6 +42,9 @@ __all__ = [
     "made_for",
 ]
 
+#: The kind of object a :class:`PluginSpec` makes.
+P = TypeVar("P")
+
 #: The identity of the built-in controller (the one the scenario describes).
 BUILT_IN: dict[str, str | None] = {"controller": "paper", "file": None, "source_sha256": None}
 
@@ -52,7 +55,7 @@ class ControllerLoadError(ValueError):
 
 
 @dataclass(frozen=True)
-class PluginSpec:
+class PluginSpec(Generic[P]):
     """A user's plug-in named ``FILE.py:NAME``: ``path`` (the file, for messages),
     ``attribute`` (``NAME``) and ``source`` (the file's text). :attr:`kind` (its option,
     ``--KIND``, and the scenario section of its parameters) and :attr:`base` (the class
@@ -162,15 +165,10 @@ class PluginSpec:
                     "factory, so it takes no parameters"
                 )
             return
-        try:
-            sig = inspect.signature(target, eval_str=True)
-        except (TypeError, ValueError, NameError):  # no signature to check against
+        sig = _signature(target)
+        if sig is None:  # no signature to check against
             return
-        taken = {
-            n: p
-            for n, p in sig.parameters.items()
-            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-        }
+        taken = _named(sig)
         open_ended = any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
         names = ", ".join(taken) or "none"
         for key, value in params.items():
@@ -200,7 +198,7 @@ class PluginSpec:
                 else f"error: {self.kind}.params: {self.label} needs {', '.join(missing)} ({how})"
             )
 
-    def make(self, params: Mapping[str, Any] | None = None) -> Any:
+    def make(self, params: Mapping[str, Any] | None = None) -> P:
         """A new plug-in from ``NAME``: a subclass of :attr:`base` or a function returning
         one, called with the keyword arguments ``params`` (``[KIND.params]``; checked first,
         :meth:`check_params`)."""
@@ -222,11 +220,11 @@ class PluginSpec:
                 f"error: --{self.kind}: {self.label} must be a uavform.{self.base.__name__} "
                 f"subclass or a function returning one (got {type(made).__name__})"
             )
-        return made
+        return cast(P, made)
 
 
 @dataclass(frozen=True)
-class ControllerSpec(PluginSpec):
+class ControllerSpec(PluginSpec[Controller]):
     """A user's controller, ``--controller FILE.py:NAME``."""
 
     kind: ClassVar[str] = "controller"
@@ -235,35 +233,25 @@ class ControllerSpec(PluginSpec):
     def make(self, params: Mapping[str, Any] | None = None) -> Controller:
         """A new controller (see :meth:`PluginSpec.make`), which records the sha256 of its
         file (:attr:`~uavform.Controller.source_sha256`)."""
-        made: Controller = super().make(params)
+        made = super().make(params)
         made.source_sha256 = self.source_sha256
         return made
 
 
 @dataclass(frozen=True)
-class VehicleSpec(PluginSpec):
+class VehicleSpec(PluginSpec[Vehicle]):
     """A user's vehicle, ``--vehicle FILE.py:NAME``."""
 
     kind: ClassVar[str] = "vehicle"
     base: ClassVar[type] = Vehicle
 
-    def make(self, params: Mapping[str, Any] | None = None) -> Vehicle:
-        """A new vehicle (see :meth:`PluginSpec.make`)."""
-        made: Vehicle = super().make(params)
-        return made
-
 
 @dataclass(frozen=True)
-class WorldSpec(PluginSpec):
+class WorldSpec(PluginSpec[World]):
     """A user's world, ``--world FILE.py:NAME``."""
 
     kind: ClassVar[str] = "world"
     base: ClassVar[type] = World
-
-    def make(self, params: Mapping[str, Any] | None = None) -> World:
-        """A new world (see :meth:`PluginSpec.make`)."""
-        made: World = super().make(params)
-        return made
 
 
 def identity_of(spec: ControllerSpec | None) -> dict[str, str | None]:
@@ -300,20 +288,28 @@ def _fits(value: Any, annotation: Any) -> bool:
     return True
 
 
+def _signature(target: Any) -> inspect.Signature | None:
+    """The call signature of ``target`` (a class: its constructor's), or ``None`` for an
+    instance or a signature that cannot be read."""
+    if not callable(target):
+        return None
+    try:
+        return inspect.signature(target, eval_str=True)
+    except (TypeError, ValueError, NameError):
+        return None
+
+
+def _named(sig: inspect.Signature) -> dict[str, inspect.Parameter]:
+    """The parameters of ``sig`` that a keyword argument can set."""
+    keyword = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    return {n: p for n, p in sig.parameters.items() if p.kind in keyword}
+
+
 def _required(target: Any) -> list[str]:
     """The parameters ``target`` cannot be called without (none for an instance, or a
     signature that cannot be read)."""
-    if not callable(target):
-        return []
-    try:
-        sig = inspect.signature(target, eval_str=True)
-    except (TypeError, ValueError, NameError):
-        return []
-    return [
-        n
-        for n, p in sig.parameters.items()
-        if p.default is p.empty and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-    ]
+    sig = _signature(target)
+    return [] if sig is None else [n for n, p in _named(sig).items() if p.default is p.empty]
 
 
 def check_for(spec: ControllerSpec | None, params: Mapping[str, Any]) -> None:

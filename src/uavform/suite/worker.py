@@ -26,13 +26,13 @@ from typing import Any
 
 from uavform.config.batch import BatchParams
 from uavform.config.scenario import Scenario, dump_scenario
-from uavform.controllers.loader import ControllerSpec, by_params, made_for
-from uavform.engine.loop import compiled_batch, simulate_batch
+from uavform.controllers.loader import ControllerSpec
+from uavform.engine.loop import compiled_batch
 from uavform.results.run import Run
 from uavform.suite.definition import Family
 from uavform.suite.forensics import Limits, assess
 from uavform.suite.plan import Entrant, draw_task, level_base
-from uavform.sweep.engines import Batch, failed_outcome, one_thread
+from uavform.sweep.engines import Batch, failed_outcome, fly_grouped, one_thread
 from uavform.sweep.spec import SweepBase
 from uavform.sweep.store import Outcome
 
@@ -57,17 +57,7 @@ class SuiteContext:
 def _simulate(
     scenarios: Sequence[Scenario], backend: str, controller: ControllerSpec | None, every: int
 ) -> list[Run]:
-    runs: list[Run | None] = [None] * len(scenarios)
-    for params, members in by_params([sc.controller.params for sc in scenarios]):
-        flown = simulate_batch(
-            [scenarios[i] for i in members],
-            backend=backend,  # type: ignore[arg-type]
-            controller=made_for(controller, params),
-            record_every=every,
-        )
-        for i, r in zip(members, flown, strict=True):
-            runs[i] = r
-    return [r for r in runs if r is not None]
+    return fly_grouped(scenarios, controller, backend=backend, record_every=every)
 
 
 def simulate_assessed(

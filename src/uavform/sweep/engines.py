@@ -47,6 +47,7 @@ __all__ = [
     "Work",
     "error_text",
     "failed_outcome",
+    "fly_grouped",
     "one_thread",
     "simulate_members",
     "sweep_work",
@@ -85,24 +86,28 @@ def _simulate(
     controller: ControllerSpec | None,
 ) -> list[Outcome]:
     t0 = time.perf_counter()
-    runs: list[Run | None] = [None] * len(scenarios)
-    for params, members in by_params([sc.controller.params for sc in scenarios]):
-        flown = simulate_batch(
-            [scenarios[i] for i in members],
-            metrics_only=True,
-            backend=backend,  # type: ignore[arg-type]
-            controller=made_for(controller, params),
-        )
-        for i, r in zip(members, flown, strict=True):
-            runs[i] = r
+    runs = fly_grouped(scenarios, controller, metrics_only=True, backend=backend)
     wall = (time.perf_counter() - t0) / len(runs)
     return [
         Outcome(i, "done", r.metrics(), None, wall, r.provenance)
         if r.fault is None  # a run a non-finite number stopped is no result: failed, its cause
         else Outcome(i, "failed", None, r.fault.text(), wall, r.provenance)
         for i, r in zip(run_ids, runs, strict=True)
-        if r is not None
     ]
+
+
+def fly_grouped(
+    scenarios: Sequence[Scenario], controller: ControllerSpec | None, **options: Any
+) -> list[Run]:
+    """``simulate_batch(scenarios, **options)`` with ``controller`` (``None``: the built-in
+    one) made once per distinct ``[controller.params]`` of the members, each group in one
+    batch; the runs in the order of ``scenarios``."""
+    runs: dict[int, Run] = {}
+    for params, members in by_params([sc.controller.params for sc in scenarios]):
+        made = made_for(controller, params)
+        flown = simulate_batch([scenarios[i] for i in members], controller=made, **options)
+        runs.update(zip(members, flown, strict=True))
+    return [runs[i] for i in range(len(scenarios))]
 
 
 def failed_outcome(run_id: str, exc: BaseException) -> Outcome:
